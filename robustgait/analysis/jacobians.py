@@ -1,0 +1,149 @@
+"""Closed-loop Jacobians along the orbit, eq. (9) and (28)-(30).
+
+Two methods:
+
+``exact``
+    The Jacobian of the true nonlinear closed loop ``z_{k+1} = F_k(z_k, v_k, w_k)`` of
+    :class:`~robustgait.sim.template.TemplateLoop`: RK4 plant, QP solve and the Raibert
+    foothold choice, in the state augmented with the stance footholds (n = 16, DESIGN.md
+    trap 1). Derivatives are taken by complex-step differentiation through the KKT system of
+    the QP at its (empty, by Assumption 2) active set: exact to machine precision, no step size
+    to tune, no interior-point tolerance in the way (trap 4).
+
+``paper``
+    The closed form of eq. (29)-(30): the MPC-model loop ``A_op + B_op dpi/dx`` with the foot
+    vectors frozen (n = 12). It ignores how the foot vectors and the footholds depend on the
+    state (traps 1-2), which is why it is kept for comparison only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robustgait.control.mpc import ConvexMPC
+from robustgait.control.qp import QPResult
+from robustgait.model.srb import NU, NW, NX, A_op, B_op_leg, E_op
+from robustgait.sim.template import TemplateLoop
+
+CS_STEP = 1e-30  # complex step; any tiny value works since no subtraction is involved
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """Periodic LTV system (9): A_cl (M,n,n), B (M,n,12), E (M,n,3), C (M,3,n)."""
+
+    A_cl: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    C: np.ndarray
+    method: str
+
+    @property
+    def n(self) -> int:
+        return self.A_cl.shape[1]
+
+
+def complex_step_jacobian(f, x0: np.ndarray, h: float = CS_STEP) -> np.ndarray:
+    """d f / d x at x0 by complex steps, one column per coordinate."""
+    cols = []
+    for j in range(x0.size):
+        xc = x0.astype(complex)
+        xc[j] += 1j * h
+        cols.append(np.imag(f(xc)) / h)
+    return np.stack(cols, axis=1)
+
+
+def step_jacobians(
+    loop: TemplateLoop, k: int, z: np.ndarray, qp: QPResult
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dF/dz, dF/dv, dF/dw) of the augmented closed loop at sample k (exact method)."""
+    zero_v, zero_w = np.zeros(NU), np.zeros(NW)
+    A = complex_step_jacobian(lambda zc: loop.step_at_active_set(k, zc, zero_v, zero_w, qp), z)
+    B = complex_step_jacobian(lambda vc: loop.step_at_active_set(k, z, vc, zero_w, qp), zero_v)
+    E = complex_step_jacobian(lambda wc: loop.step_at_active_set(k, z, zero_v, wc, qp), zero_w)
+    return A, B, E
+
+
+def foothold_lift(loop: TemplateLoop, x0: np.ndarray) -> np.ndarray:
+    """d z_0 / d x_0 (16 x 12) when the footholds at k = 0 are chosen from x_0 (touchdown)."""
+    def lift(xc: np.ndarray) -> np.ndarray:
+        return np.concatenate([xc, loop.footholds(0, xc).reshape(-1)])
+
+    return complex_step_jacobian(lift, x0)
+
+
+def exact_linearization(
+    loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]
+) -> Linearization:
+    """Exact Jacobians along the orbit Z (M+1, 16) with the QP results of each sample."""
+    M = loop.M
+    A = np.zeros((M, Z.shape[1], Z.shape[1]))
+    B = np.zeros((M, Z.shape[1], NU))
+    E = np.zeros((M, Z.shape[1], NW))
+    for k in range(M):
+        A[k], B[k], E[k] = step_jacobians(loop, k, Z[k], qps[k])
+    C = np.zeros((M, 3, Z.shape[1]))
+    C[:, :, 0:3] = np.eye(3)
+    return Linearization(A, B, E, C, "exact")
+
+
+def paper_mpc_gain(mpc: ConvexMPC, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:
+    """d pi / d x on the orbit, eq. (29), from the uncondensed KKT system of eq. (27)-(28).
+
+    .. math:: \\partial\\pi/\\partial x = \\Pi_{proj} \\bar Q^{-1} A_{eq}^T
+              (A_{eq} \\bar Q^{-1} A_{eq}^T)^{-1} \\Pi_{lift}
+
+    The decision vector is xi = col(x_1..x_N, u_0..u_{N-1}) with all four legs' forces per
+    sample (swing columns of B_op are zero, and R pulls those forces to zero); the foot vectors
+    are frozen at their values on the orbit, as the paper assumes.
+    """
+    N, dt, p = mpc.N, mpc.dt, mpc.params
+    feet = mpc.horizon_feet(k, x, stance_xy)
+    A = A_op(dt)
+    nxi = N * NX + N * NU
+    Aeq = np.zeros((N * NX, nxi))
+    for i in range(N):
+        Aeq[i * NX : (i + 1) * NX, i * NX : (i + 1) * NX] = np.eye(NX)
+        if i > 0:
+            Aeq[i * NX : (i + 1) * NX, (i - 1) * NX : i * NX] = -A
+        for leg in mpc.sched.stance_legs(k + i):
+            arm = np.array([feet[i, leg, 0] - x[0], feet[i, leg, 1] - x[1], -x[2]])
+            c0 = N * NX + i * NU + 3 * leg
+            Aeq[i * NX : (i + 1) * NX, c0 : c0 + 3] = -B_op_leg(p, arm, x[8], dt)
+    q_bar = np.concatenate([mpc.q_bar, np.tile(mpc.R_diag.reshape(-1), N)])
+    Qinv_AT = Aeq.T / q_bar[:, None]
+    S = Aeq @ Qinv_AT
+    Pi_lift = np.zeros((N * NX, NX))
+    Pi_lift[0:NX] = A  # b_eq = col(A_op x + d_op, d_op, ...)
+    dxi = Qinv_AT @ np.linalg.solve(S, Pi_lift)
+    return dxi[N * NX : N * NX + NU]
+
+
+def paper_linearization(loop: TemplateLoop, Z: np.ndarray) -> Linearization:
+    """A_cl, B, E, C of eq. (30) along the orbit (12-dimensional state)."""
+    M, dt, p = loop.M, loop.sched.dt_s, loop.params
+    A = np.zeros((M, NX, NX))
+    B = np.zeros((M, NX, NU))
+    E = np.repeat(E_op(p, dt)[None], M, axis=0)
+    for k in range(M):
+        x, stance = Z[k, :NX], Z[k, NX:].reshape(2, 2)
+        feet = loop.mpc.horizon_feet(k, x, stance)
+        Bk = np.zeros((NX, NU))
+        for leg in loop.sched.stance_legs(k):
+            arm = np.array([feet[0, leg, 0] - x[0], feet[0, leg, 1] - x[1], -x[2]])
+            Bk[:, 3 * leg : 3 * leg + 3] = B_op_leg(p, arm, x[8], dt)
+        B[k] = Bk
+        A[k] = A_op(dt) + Bk @ paper_mpc_gain(loop.mpc, k, x, stance)
+    C = np.zeros((M, 3, NX))
+    C[:, :, 0:3] = np.eye(3)
+    return Linearization(A, B, E, C, "paper")
+
+
+def product(A: np.ndarray) -> np.ndarray:
+    """A_{M-1} ... A_0."""
+    P = np.eye(A.shape[1])
+    for Ak in A:
+        P = Ak @ P
+    return P

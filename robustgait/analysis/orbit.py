@@ -1,0 +1,149 @@
+"""Periodic orbit of the MPC closed loop (Assumptions 1-2): simulation, then Newton shooting.
+
+The unknown is the SRB state x~_0 at sample 0 (a touchdown), in coordinates that move with
+the reference; the footholds at sample 0 follow from it by Raibert's heuristic, so the period
+map is ``P: x~_0 -> x~_M`` on R^12. Newton's method uses the exact Jacobian of ``P`` (the
+product of the complex-step step Jacobians, :mod:`analysis.jacobians`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from robustgait.analysis.jacobians import foothold_lift, product, step_jacobians
+from robustgait.control.mpc import MPCError, MPCSolution
+from robustgait.model.srb import NX
+from robustgait.sim.template import TemplateLoop
+
+# limits beyond which the transient counts as diverged (not a gait any more)
+MAX_ABS_ANGLE_RAD = 0.7
+MIN_HEIGHT_FRACTION = 0.5
+MAX_POSITION_LAG_M = 0.5
+
+
+class OrbitError(RuntimeError):
+    """No periodic orbit: the message says what diverged and what to change."""
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """The gait: augmented states Z (M+1, 16), applied forces U (M, 12), MPC solutions."""
+
+    Z: np.ndarray
+    U: np.ndarray
+    solutions: list[MPCSolution]
+    period_residual: float
+    constraint_margin_N: float
+    observed_contraction: float
+    periods_simulated: int
+    newton_residuals: list[float]
+
+
+def _check_sane(loop: TemplateLoop, z: np.ndarray, where: str) -> None:
+    x = z[:NX]
+    z0 = loop.params.com_height_m
+    if not np.all(np.isfinite(z)):
+        raise OrbitError(f"closed loop diverged ({where}): state is not finite")
+    if np.abs(x[6:9]).max() > MAX_ABS_ANGLE_RAD:
+        raise OrbitError(
+            f"closed loop diverged ({where}): body angle {np.abs(x[6:9]).max():.2f} rad; "
+            "lower gait.raibert_gain_s or the speed, or raise mpc.Q_diag on the angles"
+        )
+    if x[2] < MIN_HEIGHT_FRACTION * z0:
+        raise OrbitError(f"closed loop diverged ({where}): COM height {x[2]:.3f} m")
+    if np.abs(x[0:2]).max() > MAX_POSITION_LAG_M:
+        raise OrbitError(
+            f"closed loop diverged ({where}): COM {np.abs(x[0:2]).max():.2f} m from the "
+            "reference (foot placement fights position tracking, trap 9); change "
+            "gait.raibert_gain_s"
+        )
+
+
+def period_map(loop: TemplateLoop, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+    """One period from x~_0 with touchdown footholds; returns (Z (M+1,16), U (M,12), sols)."""
+    z0 = np.concatenate([x0, loop.footholds(0, x0).reshape(-1)])
+    M = loop.M
+    Z = np.zeros((M + 1, z0.size))
+    U = np.zeros((M, 12))
+    Z[0] = z0
+    sols = []
+    for k in range(M):
+        try:
+            r = loop.step(k, Z[k])
+        except MPCError as exc:
+            raise OrbitError(f"closed loop diverged: {exc}") from None
+        Z[k + 1], U[k] = r.z_next, r.u
+        sols.append(r.mpc)
+    return Z, U, sols
+
+
+def period_map_jacobian(loop: TemplateLoop, Z: np.ndarray, sols: list[MPCSolution]) -> np.ndarray:
+    """Exact d z_M / d x~_0 (16 x 12) along one period."""
+    A = np.stack([step_jacobians(loop, k, Z[k], sols[k].qp)[0] for k in range(loop.M)])
+    return product(A) @ foothold_lift(loop, Z[0, :NX])
+
+
+def find_orbit(
+    loop: TemplateLoop, progress: Callable[[str], None] | None = None
+) -> Orbit:
+    """Simulate to the periodic orbit, refine by Newton shooting, check Assumption 2."""
+    o = loop.spec.orbit
+    say = progress or (lambda _msg: None)
+    x = loop.initial_state()[:NX]
+    changes: list[float] = []
+    p = 0
+    for p in range(1, o.max_periods + 1):
+        Z, _U, _s = period_map(loop, x)
+        for k in range(0, loop.M + 1, 10):
+            _check_sane(loop, Z[k], f"period {p}, sample {k}")
+        change = float(np.abs(Z[-1, :NX] - x).max())
+        changes.append(change)
+        x = Z[-1, :NX]
+        if change < o.settle_tol:
+            break
+        if p >= 30 and change > 0.5 * changes[p - 20]:
+            raise OrbitError(
+                f"no periodic orbit: the period-to-period change stalls at {change:.2e} after "
+                f"{p} periods; change gait.raibert_gain_s or the MPC weights"
+            )
+    else:
+        if changes[-1] > 1e-3:
+            raise OrbitError(
+                f"no periodic orbit after {o.max_periods} periods (last change "
+                f"{changes[-1]:.2e}); raise orbit.max_periods or change the gait"
+            )
+    say(f"simulated {p} periods, last change {changes[-1]:.2e}")
+    # observed contraction: geometric mean ratio of the period-to-period changes at the tail
+    tail = [c for c in changes if 1e-12 < c < 1e-3]
+    if len(tail) >= 4:
+        observed = float((tail[-1] / tail[0]) ** (1.0 / (len(tail) - 1)))
+    else:
+        observed = float("nan")
+    # Newton shooting on P(x) - x = 0
+    residuals: list[float] = []
+    for it in range(o.newton_iters):
+        Z, U, sols = period_map(loop, x)
+        res = Z[-1, :NX] - x
+        residuals.append(float(np.abs(res).max()))
+        say(f"Newton {it}: residual {residuals[-1]:.2e}")
+        if residuals[-1] <= 0.01 * o.period_residual_tol:
+            break
+        J = period_map_jacobian(loop, Z, sols)[:NX]
+        x = x - np.linalg.solve(J - np.eye(NX), res)
+    Z, U, sols = period_map(loop, x)
+    resid = float(np.abs(Z[-1, :NX] - Z[0, :NX]).max())
+    if resid > o.period_residual_tol:
+        raise OrbitError(
+            f"Newton shooting stalled at period residual {resid:.2e} > "
+            f"{o.period_residual_tol:.0e}; raise orbit.newton_iters or check the gait"
+        )
+    margin = min(s.margin_N for s in sols)
+    if margin <= 0:
+        raise OrbitError(
+            f"the orbit touches a QP inequality (margin {margin:.2e} N), so Assumption 2 fails; "
+            "raise mpc.friction_mu or lower the speed"
+        )
+    return Orbit(Z, U, sols, resid, margin, observed, p, residuals)

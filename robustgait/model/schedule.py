@@ -1,0 +1,99 @@
+"""Trot contact schedule, reference trajectory and Raibert foot placement.
+
+A period of M samples holds two steps of M/2: the diagonal pair (FR, RL) stands during the
+first half, (FL, RR) during the second. Each stance pair is listed front leg first, so the
+two foothold "slots" of the linearized state (DESIGN.md trap 1) keep their meaning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robustgait.model.srb import SRBParams, rotation_z
+from robustgait.spec import GaitSpec
+
+PAIR_A = (0, 3)  # FR, RL
+PAIR_B = (1, 2)  # FL, RR
+
+
+@dataclass(frozen=True)
+class TrotSchedule:
+    """Contact schedule indexed by MPC sample (trap 17)."""
+
+    M: int
+    dt_s: float
+    speed_mps: float
+    raibert_gain_s: float
+
+    @classmethod
+    def from_spec(cls, spec: GaitSpec) -> TrotSchedule:
+        g = spec.gait
+        return cls(g.period_samples, g.dt_s, g.speed_mps, g.raibert_gain_s)
+
+    @property
+    def half(self) -> int:
+        return self.M // 2
+
+    @property
+    def stance_time_s(self) -> float:
+        return self.half * self.dt_s
+
+    def stance_legs(self, k: int) -> tuple[int, int]:
+        """The two stance legs at sample k (front leg first)."""
+        return PAIR_A if (k % self.M) < self.half else PAIR_B
+
+    def contact(self, k: int) -> np.ndarray:
+        c = np.zeros(4, dtype=bool)
+        c[list(self.stance_legs(k))] = True
+        return c
+
+    def is_touchdown(self, k: int) -> bool:
+        """True when sample k starts a new stance phase."""
+        return (k % self.half) == 0
+
+    def contact_table(self) -> np.ndarray:
+        return np.array([self.contact(k) for k in range(self.M)])
+
+
+def raibert_foothold(
+    params: SRBParams,
+    sched: TrotSchedule,
+    leg: int,
+    r_xy: np.ndarray,
+    v_xy: np.ndarray,
+    psi: complex | float,
+) -> np.ndarray:
+    """Foothold (x, y) chosen at touchdown by Raibert's heuristic.
+
+    .. math:: p = r + R_z(\\psi) d_j + \\tfrac{T_{st}}{2} \\dot r + k_v (\\dot r - v_{des})
+
+    with ``d_j`` the nominal foot offset of leg j, all in the horizontal plane.
+    """
+    d = rotation_z(psi)[0:2, 0:2] @ params.foot_offsets_m[leg]
+    v_des = np.array([sched.speed_mps, 0.0])
+    return r_xy + d + 0.5 * sched.stance_time_s * v_xy + sched.raibert_gain_s * (v_xy - v_des)
+
+
+def reference_horizon(
+    params: SRBParams, sched: TrotSchedule, n: int
+) -> np.ndarray:
+    """Desired states x_des at the n samples after the current one, in coordinates that move
+    with the reference (the reference COM is at the origin now): r_des = (v t, 0, z0),
+    rdot_des = (v, 0, 0), alpha_des = omega_des = 0."""
+    X = np.zeros((n, 12))
+    t = sched.dt_s * np.arange(1, n + 1)
+    X[:, 0] = sched.speed_mps * t
+    X[:, 2] = params.com_height_m
+    X[:, 3] = sched.speed_mps
+    return X
+
+
+def reference_state(params: SRBParams, sched: TrotSchedule, k: int) -> np.ndarray:
+    """Absolute desired state at sample k (the reference starts at x = 0 at k = 0)."""
+    x = np.zeros(12)
+    x[0] = sched.speed_mps * sched.dt_s * k
+    x[2] = params.com_height_m
+    x[3] = sched.speed_mps
+    return x

@@ -1,0 +1,268 @@
+"""Gait specifications: validated, frozen pydantic models read from TOML.
+
+A spec holds every parameter of DESIGN.md §2 with the paper's value as default. The physical
+parameters of the A1 (mass, composite inertia, nominal foot positions, COM height) are written
+into the spec files under ``gaits/`` so that the product never reads ``shared/``.
+
+The resolved spec (file + ``--set`` overrides) is what gets hashed into every artifact
+(:func:`canonical_json`, :func:`spec_sha256`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+LEG_NAMES = ("FR", "FL", "RR", "RL")
+
+
+class SpecError(ValueError):
+    """A gait spec that cannot be used; the message is one line naming the field and the fix."""
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec12 = Annotated[list[float], Field(min_length=12, max_length=12)]
+
+
+class Robot(_Frozen):
+    """Single-rigid-body template of the A1 (eq. 1), from the robot's composite parameters."""
+
+    mass_kg: float = Field(12.453, gt=0, description="total mass (kg)")
+    inertia_kgm2: list[Vec3] = Field(
+        default=[
+            [0.14107, -0.000254, -0.009661],
+            [-0.000254, 0.36719, -0.000396],
+            [-0.009661, -0.000396, 0.39964],
+        ],
+        description="composite inertia about the COM in body axes (kg m^2), standing pose",
+    )
+    com_height_m: float = Field(0.2504, gt=0, description="nominal COM height above ground (m)")
+    foot_offsets_m: list[Annotated[list[float], Field(min_length=2, max_length=2)]] = Field(
+        default=[[0.19428, -0.13360], [0.19428, 0.13050], [-0.17173, -0.13360], [-0.17173, 0.13050]],
+        description="nominal foot (x, y) relative to the COM in body axes (m), legs FR, FL, RR, RL",
+    )
+    gravity_mps2: float = Field(9.81, gt=0, description="gravitational acceleration (m/s^2)")
+
+    @field_validator("inertia_kgm2")
+    @classmethod
+    def _inertia_spd(cls, v: list[list[float]]) -> list[list[float]]:
+        import numpy as np
+
+        J = np.asarray(v, dtype=float)
+        if J.shape != (3, 3) or not np.allclose(J, J.T, atol=1e-12):
+            raise ValueError("must be a symmetric 3x3 matrix")
+        if np.linalg.eigvalsh(J).min() <= 0:
+            raise ValueError("must be positive definite")
+        return v
+
+    @field_validator("foot_offsets_m")
+    @classmethod
+    def _four_feet(cls, v: list[list[float]]) -> list[list[float]]:
+        if len(v) != 4:
+            raise ValueError("needs one (x, y) pair per leg FR, FL, RR, RL")
+        return v
+
+
+class Gait(_Frozen):
+    """Trot schedule and foot placement (Raibert's heuristic at touchdown)."""
+
+    speed_mps: float = Field(0.5, ge=0, le=2.0, description="forward speed command (m/s)")
+    period_samples: int = Field(60, gt=0, description="M, samples per gait period (two steps)")
+    dt_s: float = Field(0.00625, gt=0, description="sample time (s), 160 Hz")
+    raibert_gain_s: float = Field(
+        0.03,
+        ge=0,
+        description="velocity-error gain k_v (s) of p = hip + T_st/2 v + k_v (v - v_des); trap 9",
+    )
+
+    @field_validator("period_samples")
+    @classmethod
+    def _even(cls, v: int) -> int:
+        if v % 2 != 0 or v < 4:
+            raise ValueError("must be even and at least 4 (two equal steps of a trot)")
+        return v
+
+
+class MPC(_Frozen):
+    """Convex QP MPC of eq. (5) on the Euler linearization (26)."""
+
+    horizon: int = Field(7, ge=1, description="N, prediction horizon (samples)")
+    Q_diag: Vec12 = Field(
+        default=[3e5, 3e5, 3e6, 1e4, 1e4, 1e4, 1e5, 1e5, 1e5, 5e3, 5e3, 5e3],
+        description="state weight diag(Q_r, Q_rdot, Q_alpha, Q_omega)",
+    )
+    P_scale: float = Field(10.0, gt=0, description="terminal weight P = P_scale * Q")
+    R_diag: Vec12 = Field(default=[1.0] * 12, description="input weight diag(R) (1/N^2)")
+    friction_mu: float = Field(0.6, gt=0, description="friction coefficient of the linearized cone")
+    f_max_N: float = Field(250.0, gt=0, description="upper bound on each normal force (N)")
+    qp_solver: Literal["daqp", "piqp", "clarabel"] = Field("daqp", description="QP backend")
+
+    @field_validator("Q_diag", "R_diag")
+    @classmethod
+    def _positive(cls, v: list[float]) -> list[float]:
+        if min(v) <= 0:
+            raise ValueError("all entries must be positive")
+        return v
+
+
+class Plant(_Frozen):
+    """Integration of the nonlinear SRB plant (eq. 1) over one sample."""
+
+    rk4_substeps: int = Field(4, ge=1, le=100, description="RK4 substeps per sample")
+
+
+class Orbit(_Frozen):
+    """Search for the periodic orbit (Assumption 1) and its acceptance."""
+
+    max_periods: int = Field(200, ge=1, description="periods of plain simulation at most")
+    settle_tol: float = Field(1e-7, gt=0, description="switch to Newton shooting below this change")
+    period_residual_tol: float = Field(1e-9, gt=0, description="required ||P(x) - x||_inf")
+    newton_iters: int = Field(8, ge=1, description="Newton shooting iterations at most")
+
+
+class Linearize(_Frozen):
+    """Closed-loop Jacobians along the orbit (eq. 9, 28-30)."""
+
+    method: Literal["exact", "paper"] = Field("exact", description="Jacobians used downstream")
+    fd_step: float = Field(1e-6, gt=0, description="central-difference step of the period-map check")
+
+
+class Floquet(_Frozen):
+    """Discrete Floquet transform (Theorem 2) and the polytope vertices (eq. 16)."""
+
+    vertices: list[int] | Literal["all"] = Field(
+        default=[0, 15, 45, 59], description="sample indices k of the polytope vertices, or 'all'"
+    )
+    fast_threshold: float = Field(
+        1e-6, gt=0, lt=1, description="multipliers below this per period are split off as fast"
+    )
+
+
+class Synth(_Frozen):
+    """H2 / H-infinity LMIs of Theorem 3 with the D-term penalty on v (trap 5)."""
+
+    W_v: float | Vec12 = Field(
+        2e-3, description="penalty on v in z = [C x; W_v v] (m/N), scalar or 12 diagonal entries"
+    )
+    w_scale_N: Vec3 = Field(default=[50.0, 50.0, 50.0], description="disturbance scaling (N)")
+    solver: Literal["CLARABEL", "SCS"] = Field("CLARABEL", description="SDP solver for cvxpy")
+
+    @field_validator("w_scale_N")
+    @classmethod
+    def _pos(cls, v: list[float]) -> list[float]:
+        if min(v) <= 0:
+            raise ValueError("all entries must be positive")
+        return v
+
+    @field_validator("W_v")
+    @classmethod
+    def _nonneg(cls, v: float | list[float]) -> float | list[float]:
+        vals = [v] if isinstance(v, int | float) else v
+        if min(vals) < 0:
+            raise ValueError("must be non-negative (0 reproduces the paper's LMIs exactly)")
+        return v
+
+
+class GaitSpec(_Frozen):
+    """A whole gait spec: what every stage reads."""
+
+    name: str = Field(..., pattern=r"^[A-Za-z0-9_.-]+$", description="artifact folder name")
+    robot: Robot = Robot()
+    gait: Gait = Gait()
+    mpc: MPC = MPC()
+    plant: Plant = Plant()
+    orbit: Orbit = Orbit()
+    linearize: Linearize = Linearize()
+    floquet: Floquet = Floquet()
+    synth: Synth = Synth()
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> GaitSpec:
+        M = self.gait.period_samples
+        if self.floquet.vertices != "all":
+            bad = [k for k in self.floquet.vertices if not 0 <= k < M]
+            if bad:
+                raise ValueError(
+                    f"floquet.vertices {bad} outside 0..{M - 1} (gait.period_samples = {M})"
+                )
+            if not self.floquet.vertices:
+                raise ValueError("floquet.vertices must name at least one sample")
+        if self.mpc.horizon >= M // 2:
+            raise ValueError(f"mpc.horizon must be shorter than one step ({M // 2} samples)")
+        return self
+
+    # --- derived quantities -------------------------------------------------------------
+    def vertex_indices(self) -> list[int]:
+        M = self.gait.period_samples
+        return list(range(M)) if self.floquet.vertices == "all" else list(self.floquet.vertices)
+
+
+# ---------------------------------------------------------------------------------------
+def _format_error(err: ValidationError, source: str) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"]) or "spec"
+    if e["type"] == "extra_forbidden":
+        return f"{source}: unknown field '{loc}'; remove it or check its spelling"
+    if e["type"] == "missing":
+        return f"{source}: missing field '{loc}'; add it"
+    msg = e["msg"].removeprefix("Value error, ")
+    return f"{source}: field '{loc}': {msg}"
+
+
+def _parse_value(text: str) -> Any:
+    """Parse the right-hand side of ``--set key=value`` as a TOML value (bare strings allowed)."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``dotted.key=value`` overrides to a raw spec dictionary (copy)."""
+    out = json.loads(json.dumps(data))
+    for item in overrides:
+        if "=" not in item:
+            raise SpecError(f"--set '{item}': expected dotted.key=value, e.g. gait.speed_mps=0.3")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise SpecError(f"--set '{item}': '{p}' is not a table")
+        node[parts[-1]] = _parse_value(value.strip())
+    return out
+
+
+def load_spec(path: str | Path, overrides: list[str] | None = None) -> GaitSpec:
+    """Read a TOML gait spec, apply overrides and validate; raise :class:`SpecError`."""
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(f"{p}: no such gait spec; pass a TOML file such as gaits/trot_0p5.toml")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SpecError(f"{p}: not valid TOML ({exc}); fix the syntax") from None
+    data = apply_overrides(data, overrides or [])
+    try:
+        return GaitSpec.model_validate(data)
+    except ValidationError as err:
+        raise SpecError(_format_error(err, str(p))) from None
+
+
+def canonical_json(spec: GaitSpec) -> str:
+    """The resolved spec as canonical JSON: sorted keys, no whitespace."""
+    return json.dumps(spec.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+
+
+def spec_sha256(spec: GaitSpec) -> str:
+    return hashlib.sha256(canonical_json(spec).encode()).hexdigest()

@@ -1,0 +1,38 @@
+"""Shared fixtures: the default gait's orbit and linearization, computed once per session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from robustgait.spec import GaitSpec, load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_SPEC = ROOT / "gaits" / "trot_0p5.toml"
+
+
+@pytest.fixture(scope="session")
+def spec() -> GaitSpec:
+    return load_spec(DEFAULT_SPEC)
+
+
+@pytest.fixture(scope="session")
+def loop(spec):
+    from robustgait.sim.template import TemplateLoop
+
+    return TemplateLoop(spec)
+
+
+@pytest.fixture(scope="session")
+def orbit(loop):
+    from robustgait.analysis.orbit import find_orbit
+
+    return find_orbit(loop)
+
+
+@pytest.fixture(scope="session")
+def exact_lin(loop, orbit):
+    from robustgait.analysis.jacobians import exact_linearization
+
+    return exact_linearization(loop, orbit.Z, [s.qp for s in orbit.solutions])
