@@ -1,0 +1,90 @@
+"""Benchmarks (printed figures, not timed tests): `make bench`.
+
+1. MPC build + solve per QP backend on the default gait's orbit states (median, p99), Python
+   included. Target: <= 150 us median with daqp.
+2. Wall time of each stage and of the whole `robustgait run --force` on the default gait.
+   Target: <= 30 s on the 2-core machine, excluding installation.
+
+The machine is shared and noisy: read medians and ratios from one run.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = ROOT / "gaits" / "trot_0p5.toml"
+
+
+def bench_mpc(repeats: int = 20) -> None:
+    from robustgait.analysis.orbit import find_orbit
+    from robustgait.control.mpc import ConvexMPC
+    from robustgait.control.qp import BACKENDS
+    from robustgait.model.srb import NX
+    from robustgait.sim.template import TemplateLoop
+    from robustgait.spec import load_spec
+
+    spec = load_spec(SPEC)
+    loop = TemplateLoop(spec)
+    orbit = find_orbit(loop)
+    print("MPC build + solve on the 60 orbit states x", repeats, "(microseconds)")
+    print(f"  {'backend':10s} {'median':>8s} {'p99':>8s} {'build':>8s} {'qp only':>8s}")
+    for backend in BACKENDS:
+        mpc = ConvexMPC(loop.params, loop.sched, spec, backend)
+        total, build, qp = [], [], []
+        for _ in range(repeats):
+            for k in range(loop.M):
+                x, st = orbit.Z[k, :NX], orbit.Z[k, NX:].reshape(2, 2)
+                t0 = time.perf_counter()
+                sol = mpc.solve(k, x, st)
+                total.append(time.perf_counter() - t0)
+                qp.append(sol.qp.solve_time_s)
+                t0 = time.perf_counter()
+                mpc.build(k, x, st)
+                build.append(time.perf_counter() - t0)
+        us = 1e6
+        print(
+            f"  {backend:10s} {np.median(total) * us:8.1f} {np.percentile(total, 99) * us:8.1f}"
+            f" {np.median(build) * us:8.1f} {np.median(qp) * us:8.1f}"
+        )
+
+
+def bench_pipeline() -> None:
+    from robustgait.artifacts import load
+
+    exe = Path(sys.executable).with_name("robustgait")
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        subprocess.run(
+            [str(exe), "run", str(SPEC), "--out", out, "--force"],
+            check=True,
+            capture_output=True,
+            env={**os.environ},
+        )
+        wall = time.perf_counter() - t0
+        print("\nStage wall times, default gait (s)")
+        for stage in ("gait", "linearize", "floquet", "synth"):
+            art = load(Path(out) / f"{stage}.h5")
+            print(f"  {stage:10s} {art.attrs['wall_time_s']:6.2f}")
+        syn = load(Path(out) / "synth.h5")
+        for norm in ("h2", "hinf"):
+            print(f"    {norm} LMI solve {syn.group(norm).attrs['solve_time_s']:6.2f}")
+        print(f"  whole `robustgait run --force` (process, plots, imports): {wall:.1f} s")
+
+
+if __name__ == "__main__":
+    print(f"python {sys.version.split()[0]}, cores {os.cpu_count()}, "
+          f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}")
+    bench_mpc()
+    bench_pipeline()
+    wbc = ROOT / "bench" / "bench_wbc.py"
+    if wbc.is_file():
+        print()
+        subprocess.run([sys.executable, str(wbc)], check=False)

@@ -1,0 +1,240 @@
+"""The only h5py code: atomic artifact writes, checked reads, and inspection (DESIGN.md §4).
+
+Every artifact carries root attributes ``schema``, ``schema_version``, ``robustgait_version``,
+``created_utc``, ``spec_json``, ``spec_sha256`` and ``inputs_json`` (the upstream files with
+their sha256). A read refuses a file whose schema, version, spec hash or upstream hash does not
+match, with a one-line message that names the command to re-run.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from robustgait import __version__
+from robustgait.spec import GaitSpec, canonical_json, spec_sha256
+
+SCHEMA_VERSIONS: dict[str, int] = {
+    "gait": 1,
+    "linearize": 1,
+    "floquet": 1,
+    "synth": 1,
+}
+
+
+class ArtifactError(RuntimeError):
+    """A missing, unreadable or stale artifact; the message names the command to re-run."""
+
+
+@dataclass
+class Group:
+    """Datasets (with optional units) and attributes of one HDF5 group."""
+
+    data: dict[str, np.ndarray] = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+    groups: dict[str, Group] = field(default_factory=dict)
+
+
+@dataclass
+class Artifact:
+    """A read artifact: root group plus provenance."""
+
+    path: Path
+    root: Group
+
+    @property
+    def attrs(self) -> dict[str, Any]:
+        return self.root.attrs
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.root.data[name]
+
+    def group(self, name: str) -> Group:
+        return self.root.groups[name]
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _write_group(h: h5py.Group, g: Group) -> None:
+    for name, arr in g.data.items():
+        ds = h.create_dataset(name, data=np.asarray(arr))
+        if name in g.units:
+            ds.attrs["units"] = g.units[name]
+    for k, v in g.attrs.items():
+        h.attrs[k] = v
+    for name, sub in g.groups.items():
+        _write_group(h.create_group(name), sub)
+
+
+def write_artifact(
+    path: Path,
+    stage: str,
+    spec: GaitSpec,
+    root: Group,
+    inputs: list[Path] | None = None,
+) -> Path:
+    """Write atomically: a temporary file in the same folder, then rename over ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    inputs_json = json.dumps(
+        [
+            {
+                "stage": _stage_of(p),
+                "path": os.path.relpath(p, path.parent),
+                "sha256": file_sha256(p),
+            }
+            for p in (inputs or [])
+        ],
+        sort_keys=True,
+        separators=(",", ":"),
+    )
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as h:
+            h.attrs["schema"] = f"robustgait/{stage}"
+            h.attrs["schema_version"] = SCHEMA_VERSIONS[stage]
+            h.attrs["robustgait_version"] = __version__
+            h.attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+            h.attrs["spec_json"] = canonical_json(spec)
+            h.attrs["spec_sha256"] = spec_sha256(spec)
+            h.attrs["inputs_json"] = inputs_json
+            _write_group(h, root)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _stage_of(p: Path) -> str:
+    return Path(p).stem
+
+
+def _read_group(h: h5py.Group) -> Group:
+    g = Group()
+    for k, v in h.attrs.items():
+        g.attrs[k] = v.item() if isinstance(v, np.generic) else v
+    for name, obj in h.items():
+        if isinstance(obj, h5py.Dataset):
+            g.data[name] = obj[()]
+            if "units" in obj.attrs:
+                g.units[name] = str(obj.attrs["units"])
+        else:
+            g.groups[name] = _read_group(obj)
+    return g
+
+
+def load(path: Path) -> Artifact:
+    """Read any artifact without checks (for inspect); ArtifactError if unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such file")
+    try:
+        with h5py.File(path, "r") as h:
+            return Artifact(path, _read_group(h))
+    except (OSError, KeyError) as exc:
+        raise ArtifactError(
+            f"{path}: not a readable HDF5 artifact ({type(exc).__name__}); delete it and re-run "
+            "the stage that writes it"
+        ) from None
+
+
+def read_artifact(path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC") -> Artifact:
+    """Read an upstream artifact and check schema, version, spec hash and its own inputs."""
+    path = Path(path)
+    fix = f"run `robustgait {stage} {spec_arg}` first"
+    if not path.is_file():
+        raise ArtifactError(f"{path}: missing {stage} artifact; {fix}")
+    try:
+        with h5py.File(path, "r") as h:
+            art = Artifact(path, _read_group(h))
+    except (OSError, KeyError):
+        raise ArtifactError(
+            f"{path}: truncated or not an HDF5 file; re-run `robustgait {stage} {spec_arg}`"
+        ) from None
+    a = art.attrs
+    if a.get("schema") != f"robustgait/{stage}":
+        raise ArtifactError(
+            f"{path}: schema '{a.get('schema')}' is not robustgait/{stage}; "
+            f"re-run `robustgait {stage} {spec_arg}`"
+        )
+    if a.get("schema_version") != SCHEMA_VERSIONS[stage]:
+        raise ArtifactError(
+            f"{path}: schema version {a.get('schema_version')} but this robustgait reads "
+            f"{SCHEMA_VERSIONS[stage]}; re-run `robustgait {stage} {spec_arg}`"
+        )
+    if a.get("spec_sha256") != spec_sha256(spec):
+        raise ArtifactError(
+            f"{path}: made from a different spec (hash mismatch); re-run "
+            f"`robustgait {stage} {spec_arg}` (or `robustgait run {spec_arg}`)"
+        )
+    stale = stale_inputs(art)
+    if stale:
+        raise ArtifactError(
+            f"{path}: its input {stale[0]} changed since it was written; re-run "
+            f"`robustgait run {spec_arg}`"
+        )
+    return art
+
+
+def stale_inputs(art: Artifact) -> list[str]:
+    """Upstream files whose current sha256 differs from the one recorded in ``art``."""
+    out = []
+    for item in json.loads(art.attrs.get("inputs_json", "[]")):
+        p = (art.path.parent / item["path"]).resolve()
+        if not p.is_file() or file_sha256(p) != item["sha256"]:
+            out.append(str(p))
+    return out
+
+
+def is_current(path: Path, stage: str, spec: GaitSpec) -> bool:
+    """True when ``path`` exists, reads, and matches this spec, schema and its inputs."""
+    try:
+        read_artifact(path, stage, spec)
+    except ArtifactError:
+        return False
+    return True
+
+
+def describe(path: Path) -> dict[str, Any]:
+    """Provenance, attributes and dataset shapes of an artifact (for ``robustgait inspect``)."""
+    art = load(path)
+
+    def walk(g: Group) -> dict[str, Any]:
+        return {
+            "attrs": {
+                k: (v if isinstance(v, int | float | str | bool) else str(v))
+                for k, v in g.attrs.items()
+                if k != "spec_json"
+            },
+            "datasets": {
+                name: {
+                    "shape": list(np.shape(arr)),
+                    "dtype": str(np.asarray(arr).dtype),
+                    **({"units": g.units[name]} if name in g.units else {}),
+                }
+                for name, arr in g.data.items()
+            },
+            "groups": {name: walk(sub) for name, sub in g.groups.items()},
+        }
+
+    out = walk(art.root)
+    out["path"] = str(path)
+    return out

@@ -1,0 +1,165 @@
+"""Command-line interface: thin typer commands over :mod:`robustgait.pipeline`.
+
+Every command takes ``--set dotted.key=value`` overrides of spec fields and ``--out DIR``.
+A user error (bad spec, missing or stale artifact, no orbit, failed solve) prints one line on
+stderr and exits with code 2, leaving no partial artifact.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="H2- and H-infinity-optimal robust MPC gains for periodic quadruped gaits.",
+)
+err = Console(stderr=True, highlight=False, markup=False)
+out = Console(highlight=False, markup=False)
+
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="override a spec field: dotted.key=value (repeatable)"),
+]
+OutOpt = Annotated[
+    Path | None, typer.Option("--out", help="artifact folder (default artifacts/<gait-name>/)")
+]
+QPOpt = Annotated[
+    str | None, typer.Option("--qp-solver", help="QP backend: daqp (default), piqp, clarabel")
+]
+SpecArg = Annotated[Path, typer.Argument(help="gait spec (TOML), e.g. gaits/trot_0p5.toml")]
+
+
+def _fail(msg: str) -> None:
+    err.print(f"error: {msg}", soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def _load(spec_path: Path, sets: list[str] | None, extra: list[str]):
+    from robustgait.spec import SpecError, load_spec
+
+    try:
+        return load_spec(spec_path, list(sets or []) + extra)
+    except SpecError as exc:
+        _fail(str(exc))
+
+
+def _progress(msg: str) -> None:
+    err.print(f"  {msg}", soft_wrap=True)
+
+
+def _stage(stage: str, spec_path: Path, sets, out_dir, extra: list[str]) -> None:
+    from robustgait.errors import user_errors
+    from robustgait.pipeline import default_out_dir, run_stage
+
+    spec = _load(spec_path, sets, extra)
+    folder = out_dir or default_out_dir(spec)
+    try:
+        path = run_stage(stage, spec, folder, str(spec_path), _progress)
+    except user_errors() as exc:
+        _fail(str(exc))
+    out.print(f"wrote {path}")
+
+
+def _extra(qp_solver: str | None = None, method: str | None = None) -> list[str]:
+    extra = []
+    if qp_solver:
+        extra.append(f"mpc.qp_solver={qp_solver}")
+    if method:
+        extra.append(f"linearize.method={method}")
+    return extra
+
+
+@app.command()
+def gait(spec: SpecArg, set_: SetOpt = None, out_dir: OutOpt = None, qp_solver: QPOpt = None):
+    """Find the nominal MPC's periodic orbit (writes gait.h5)."""
+    _stage("gait", spec, set_, out_dir, _extra(qp_solver))
+
+
+@app.command()
+def linearize(
+    spec: SpecArg,
+    set_: SetOpt = None,
+    out_dir: OutOpt = None,
+    qp_solver: QPOpt = None,
+    method: Annotated[
+        str | None, typer.Option("--method", help="exact (default) or paper (eq. 29-30)")
+    ] = None,
+):
+    """Closed-loop Jacobians along the orbit (writes linearize.h5)."""
+    _stage("linearize", spec, set_, out_dir, _extra(qp_solver, method))
+
+
+@app.command()
+def floquet(spec: SpecArg, set_: SetOpt = None, out_dir: OutOpt = None, qp_solver: QPOpt = None):
+    """Floquet transform and polytope vertices (writes floquet.h5)."""
+    _stage("floquet", spec, set_, out_dir, _extra(qp_solver))
+
+
+@app.command()
+def synth(spec: SpecArg, set_: SetOpt = None, out_dir: OutOpt = None, qp_solver: QPOpt = None):
+    """H2 and H-infinity gains from the LMIs of Theorem 3, certified (writes synth.h5)."""
+    _stage("synth", spec, set_, out_dir, _extra(qp_solver))
+
+
+@app.command()
+def run(
+    spec: SpecArg,
+    set_: SetOpt = None,
+    out_dir: OutOpt = None,
+    qp_solver: QPOpt = None,
+    method: Annotated[str | None, typer.Option("--method", help="exact or paper")] = None,
+    force: Annotated[bool, typer.Option("--force", help="redo every stage")] = False,
+):
+    """Run every stage that is missing or stale, in order."""
+    from robustgait.errors import user_errors
+    from robustgait.pipeline import default_out_dir, run_pipeline
+
+    s = _load(spec, set_, _extra(qp_solver, method))
+    folder = out_dir or default_out_dir(s)
+    try:
+        report = run_pipeline(s, folder, force, str(spec), _progress)
+    except user_errors() as exc:
+        _fail(str(exc))
+    for stage, status, secs in report:
+        out.print(f"{stage:10s} {status:8s} {secs:6.1f} s")
+    out.print(f"artifacts in {folder}")
+
+
+@app.command()
+def inspect(
+    file: Annotated[Path, typer.Argument(help="an artifact (.h5)")],
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+):
+    """Print an artifact's provenance, attributes and datasets."""
+    from robustgait.artifacts import ArtifactError, describe
+
+    try:
+        info = describe(file)
+    except ArtifactError as exc:
+        _fail(str(exc))
+    if as_json:
+        sys.stdout.write(json.dumps(info, indent=2, sort_keys=True, default=str) + "\n")
+        return
+    _print_group(info, "")
+
+
+def _print_group(info: dict, indent: str) -> None:
+    for k, v in info["attrs"].items():
+        out.print(f"{indent}@{k} = {v}", soft_wrap=True)
+    for name, d in info["datasets"].items():
+        units = f" [{d['units']}]" if "units" in d else ""
+        out.print(f"{indent}{name}: {tuple(d['shape'])} {d['dtype']}{units}")
+    for name, sub in info["groups"].items():
+        out.print(f"{indent}{name}/")
+        _print_group(sub, indent + "  ")
+
+
+def main() -> None:  # pragma: no cover
+    app()

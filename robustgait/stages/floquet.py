@@ -1,0 +1,86 @@
+"""Stage ``floquet``: the discrete Floquet transform (Theorem 2) and the polytope (eq. 14-16).
+
+Reads ``linearize.h5``; writes ``floquet.h5`` (DESIGN.md §4). The transform works on the slow
+invariant subspace (trap 3, 10): multipliers below ``floquet.fast_threshold`` per period are
+split off, so Ā is real and the Λ recursion is well conditioned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from robustgait.analysis.floquet import (
+    FloquetError,
+    floquet_transform,
+    h_norms,
+    monodromy,
+    rank_profile,
+    transform_io,
+)
+from robustgait.artifacts import Artifact, Group
+from robustgait.spec import GaitSpec
+
+NAME = "floquet"
+UPSTREAM: tuple[str, ...] = ("linearize",)
+
+RECURSION_TOL = 1e-8  # issue 2: max_k ||Λinv_{k+1} A_k Λ_k − Ā|| / ||Ā||
+PERIODICITY_TOL = 1e-8  # issue 2: ||Λ_M − Λ_0||
+MAX_COND_LAMBDA = 1e3  # issue 2: conditioning of the change of coordinates
+
+
+def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
+    lin = upstream["linearize"]
+    A, B, E, C = lin["A_cl"], lin["B"], lin["E"], lin["C"]
+    res = floquet_transform(A, fast_threshold=spec.floquet.fast_threshold)
+    checks = (
+        (res.recursion_residual, RECURSION_TOL, "recursion residual"),
+        (res.periodicity_error, PERIODICITY_TOL, "||Lambda_M - Lambda_0||"),
+        (res.max_cond_Lambda, MAX_COND_LAMBDA, "max cond(Lambda_k)"),
+    )
+    for value, tol, what in checks:
+        if not value <= tol:
+            raise FloquetError(
+                f"Floquet transform not accurate: {what} = {value:.1e} > {tol:.0e}; change "
+                "floquet.fast_threshold (the slow/fast split) or re-linearize"
+            )
+    B_bar, E_bar, C_bar = transform_io(res, B, E, C)
+    H = h_norms(B_bar, E_bar, C_bar)
+    vertices = np.array(spec.vertex_indices(), dtype=int)
+    g = Group()
+    g.data = {
+        "monodromy": monodromy(A),
+        "multipliers": res.multipliers,
+        "log10_abs_multipliers": res.log10_abs_multipliers,
+        "A_bar": res.A_bar,
+        "Lambda": res.Lambda,
+        "Lambda_inv": res.Lambda_inv,
+        "B_bar": B_bar,
+        "E_bar": E_bar,
+        "C_bar": C_bar,
+        "H_norm": H,
+        "vertices": vertices,
+        "rank_profile": rank_profile(A),
+    }
+    g.attrs = {
+        "n": A.shape[1],
+        "m": res.m,
+        "period": res.period,
+        "period_doubled": res.period_doubled,
+        "real_root": res.real_root,
+        "recursion_residual": res.recursion_residual,
+        "Lambda_periodicity_err": res.periodicity_error,
+        "root_residual": res.root_residual,
+        "max_cond_Lambda": res.max_cond_Lambda,
+        "decoupling": res.decoupling,
+        "fast_threshold": spec.floquet.fast_threshold,
+        "H_norm_ratio": float(H.max() / H.min()),
+        "monodromy_note": "plain product, for reference only: its tiny eigenvalues are noise",
+    }
+    progress(
+        f"m = {res.m} of n = {A.shape[1]}, real root: {res.real_root}, recursion "
+        f"{res.recursion_residual:.1e}, ||Lambda_M - Lambda_0|| {res.periodicity_error:.1e}, "
+        f"max cond {res.max_cond_Lambda:.1f}"
+    )
+    return g

@@ -1,0 +1,43 @@
+"""Atomic writes and checked reads of artifacts (DESIGN.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robustgait.artifacts import ArtifactError, Group, read_artifact, write_artifact
+from robustgait.spec import GaitSpec
+
+
+def test_round_trip_keeps_data_units_and_provenance(tmp_path, spec):
+    g = Group(data={"x": np.arange(6.0).reshape(2, 3)}, attrs={"M": 60}, units={"x": "m"})
+    g.groups["h2"] = Group(data={"K": np.eye(2)}, attrs={"mu": 1.5})
+    p = write_artifact(tmp_path / "gait.h5", "gait", spec, g)
+    art = read_artifact(p, "gait", spec)
+    np.testing.assert_array_equal(art["x"], g.data["x"])
+    assert art.root.units["x"] == "m" and art.attrs["M"] == 60
+    assert art.group("h2").attrs["mu"] == 1.5
+    assert art.attrs["schema"] == "robustgait/gait" and len(art.attrs["spec_sha256"]) == 64
+
+
+def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, spec):
+    p = write_artifact(tmp_path / "gait.h5", "gait", spec, Group(data={"x": np.ones(3)}))
+    before = p.read_bytes()
+    bad = Group(data={"x": np.ones(3), "y": np.array([object()])})  # h5py cannot store it
+    with pytest.raises(TypeError):
+        write_artifact(p, "gait", spec, bad)
+    assert p.read_bytes() == before
+    assert [q.name for q in tmp_path.iterdir()] == ["gait.h5"]
+
+
+def test_spec_hash_mismatch_is_refused(tmp_path, spec):
+    p = write_artifact(tmp_path / "gait.h5", "gait", spec, Group(data={"x": np.ones(3)}))
+    other = GaitSpec.model_validate({**spec.model_dump(), "gait": {"speed_mps": 0.3}})
+    with pytest.raises(ArtifactError, match="different spec"):
+        read_artifact(p, "gait", other)
+
+
+def test_wrong_schema_is_refused(tmp_path, spec):
+    p = write_artifact(tmp_path / "gait.h5", "linearize", spec, Group())
+    with pytest.raises(ArtifactError, match="schema"):
+        read_artifact(p, "gait", spec)

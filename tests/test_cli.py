@@ -1,0 +1,206 @@
+"""The command line end to end: stages, run/staleness, inspect, and every bad-input case."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from robustgait.cli import app
+from tests.conftest import DEFAULT_SPEC
+
+runner = CliRunner()
+SPEC = str(DEFAULT_SPEC)
+
+
+def invoke(*args: str):
+    return runner.invoke(app, list(args))
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("art")
+    r = invoke("run", SPEC, "--out", str(out))
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def _one_line_error(r, *needles: str) -> None:
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.output.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, r.output
+    assert lines[0].startswith("error: ")
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+def _no_leftovers(folder: Path) -> None:
+    assert not list(folder.glob(".*.tmp")), list(folder.iterdir())
+
+
+# --- the happy path ------------------------------------------------------------------------
+def test_run_writes_every_artifact_and_plot(pipeline):
+    for stage in ("gait", "linearize", "floquet", "synth"):
+        assert (pipeline / f"{stage}.h5").is_file()
+    for png in ("gait_orbit.png", "H_norm.png", "multipliers.png", "stagewise_norms.png"):
+        assert (pipeline / png).stat().st_size > 10_000
+
+
+def test_contract_attributes_and_datasets(pipeline):
+    with h5py.File(pipeline / "gait.h5") as h:
+        assert h.attrs["schema"] == "robustgait/gait"
+        assert h.attrs["period_residual"] <= 1e-9
+        assert h.attrs["constraint_margin"] > 0
+        M = int(h.attrs["M"])
+        assert h["x"].shape == (M, 12) and h["r_feet"].shape == (M, 4, 3)
+        assert h["contact"].dtype == bool
+    with h5py.File(pipeline / "linearize.h5") as h:
+        assert h.attrs["method"] == "exact"
+        assert h.attrs["period_map_fd_rel_err"] <= 1e-5
+        n = int(h.attrs["n"])
+        assert h["A_cl"].shape == (M, n, n) and h["A_cl_paper"].shape == (M, 12, 12)
+    with h5py.File(pipeline / "floquet.h5") as h:
+        assert h.attrs["real_root"]
+        assert h.attrs["recursion_residual"] <= 1e-8
+        assert h.attrs["max_cond_Lambda"] <= 1e3
+        assert h["Lambda"].shape[0] == M + 1
+    with h5py.File(pipeline / "synth.h5") as h:
+        for norm in ("h2", "hinf"):
+            g = h[norm]
+            assert g.attrs["status"] == "optimal"
+            assert np.all(g["vertex_norm_sq"][()] < g.attrs["mu"])
+            assert g.attrs["periodic_spectral_radius"] < 1
+            assert g["W_v"].shape == (12, 12) and g["w_scale"].shape == (3,)
+
+
+def test_provenance_links_each_artifact_to_its_inputs(pipeline):
+    from robustgait.artifacts import file_sha256
+
+    with h5py.File(pipeline / "synth.h5") as h:
+        inputs = json.loads(h.attrs["inputs_json"])
+        spec_json = h.attrs["spec_json"]
+    assert {i["stage"] for i in inputs} == {"floquet", "linearize"}
+    for i in inputs:
+        assert file_sha256(pipeline / i["path"]) == i["sha256"]
+    assert json.loads(spec_json)["name"] == "trot_0p5"
+
+
+def test_run_again_skips_current_stages(pipeline):
+    r = invoke("run", SPEC, "--out", str(pipeline))
+    assert r.exit_code == 0
+    assert r.output.count("current") == 4
+
+
+def test_inspect_human_and_json(pipeline):
+    r = invoke("inspect", str(pipeline / "floquet.h5"))
+    assert r.exit_code == 0 and "A_bar" in r.output and "@recursion_residual" in r.output
+    r = invoke("inspect", str(pipeline / "synth.h5"), "--json")
+    info = json.loads(r.output)
+    assert info["groups"]["h2"]["datasets"]["K"]["shape"][0] == 12
+
+
+def test_determinism_same_spec_same_numbers(tmp_path, pipeline):
+    r = invoke("gait", SPEC, "--out", str(tmp_path))
+    assert r.exit_code == 0
+    with h5py.File(tmp_path / "gait.h5") as a, h5py.File(pipeline / "gait.h5") as b:
+        for name in ("x", "u", "z_aug", "r_feet"):
+            np.testing.assert_array_equal(a[name][()], b[name][()])
+        assert a.attrs["spec_sha256"] == b.attrs["spec_sha256"]
+
+
+# --- bad input -----------------------------------------------------------------------------
+def test_unknown_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(DEFAULT_SPEC.read_text().replace("speed_mps", "sped_mps"))
+    _one_line_error(invoke("gait", str(bad), "--out", str(tmp_path)), "gait.sped_mps", "unknown")
+    assert not (tmp_path / "gait.h5").exists()
+
+
+def test_mistyped_value(tmp_path):
+    _one_line_error(
+        invoke("gait", SPEC, "--out", str(tmp_path), "--set", "gait.speed_mps=fast"),
+        "gait.speed_mps",
+    )
+
+
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("robot.mass_kg=-1", "robot.mass_kg"),
+        ("gait.period_samples=61", "gait.period_samples"),
+        ("floquet.vertices=[0, 60]", "vertices"),
+        ("mpc.horizon=0", "mpc.horizon"),
+        ("robot.inertia_kgm2=[[1,0,0],[0,-1,0],[0,0,1]]", "robot.inertia_kgm2"),
+    ],
+)
+def test_physically_invalid_values(tmp_path, override, field):
+    _one_line_error(invoke("gait", SPEC, "--out", str(tmp_path), "--set", override), field)
+    assert not list(tmp_path.iterdir())
+
+
+def test_missing_spec_file(tmp_path):
+    _one_line_error(invoke("gait", str(tmp_path / "nope.toml")), "no such gait spec")
+
+
+def test_missing_upstream(tmp_path):
+    _one_line_error(invoke("linearize", SPEC, "--out", str(tmp_path)), "robustgait gait")
+    assert not (tmp_path / "linearize.h5").exists()
+
+
+def test_upstream_from_a_different_spec(tmp_path, pipeline):
+    r = invoke("floquet", SPEC, "--out", str(pipeline), "--set", "gait.speed_mps=0.3")
+    _one_line_error(r, "different spec")
+    _no_leftovers(pipeline)
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    dst.write_bytes(src.read_bytes())
+    return dst
+
+
+def test_upstream_of_an_older_schema(tmp_path, pipeline):
+    g = _copy(pipeline / "gait.h5", tmp_path / "gait.h5")
+    with h5py.File(g, "a") as h:
+        h.attrs["schema_version"] = 0
+    _one_line_error(invoke("linearize", SPEC, "--out", str(tmp_path)), "schema version")
+    assert not (tmp_path / "linearize.h5").exists()
+
+
+def test_stale_upstream_by_hash(tmp_path, pipeline):
+    for s in ("gait", "linearize"):
+        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+    with h5py.File(tmp_path / "gait.h5", "a") as h:
+        h.attrs["note"] = "edited after linearize"  # changes the file's sha256
+    _one_line_error(invoke("floquet", SPEC, "--out", str(tmp_path)), "changed")
+
+
+@pytest.mark.parametrize("damage", ["truncate", "text"])
+def test_truncated_or_non_hdf5_upstream(tmp_path, pipeline, damage):
+    g = tmp_path / "gait.h5"
+    data = (pipeline / "gait.h5").read_bytes()
+    g.write_bytes(data[: len(data) // 2] if damage == "truncate" else b"not hdf5\n")
+    _one_line_error(invoke("linearize", SPEC, "--out", str(tmp_path)), "HDF5")
+    r = invoke("inspect", str(g))
+    assert r.exit_code == 2
+
+
+def test_lmi_solve_that_is_not_optimal(tmp_path, pipeline, monkeypatch):
+    """A non-optimal SDP status is an error, not a result, and leaves no synth.h5."""
+    import robustgait.stages.synth as synth_stage
+    from robustgait.analysis.lmi import SynthesisResult
+
+    for s in ("gait", "linearize", "floquet"):
+        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+
+    def fake(norm, A_bar, vertices, W_v, w_scale, **kw):
+        m = A_bar.shape[0]
+        return SynthesisResult(np.zeros((12, m)), float("nan"), "infeasible", 0.1, -1.0, {})
+
+    monkeypatch.setattr(synth_stage, "synthesize", fake)
+    _one_line_error(invoke("synth", SPEC, "--out", str(tmp_path)), "infeasible")
+    assert not (tmp_path / "synth.h5").exists()
+    _no_leftovers(tmp_path)

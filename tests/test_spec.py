@@ -1,0 +1,44 @@
+"""Gait specs: the paper's defaults, shipped files, overrides and canonical hashing."""
+
+from __future__ import annotations
+
+import tomllib
+
+import pytest
+
+from robustgait.spec import GaitSpec, SpecError, canonical_json, load_spec, spec_sha256
+from tests.conftest import ROOT
+
+
+def test_defaults_are_the_papers_values():
+    s = GaitSpec(name="x")
+    assert s.mpc.horizon == 7 and s.gait.period_samples == 60
+    assert s.gait.dt_s == pytest.approx(0.375 / 60)
+    assert s.mpc.Q_diag[:3] == [3e5, 3e5, 3e6] and s.mpc.P_scale == 10 and s.mpc.R_diag == [1] * 12
+    assert s.floquet.vertices == [0, 15, 45, 59]
+
+
+@pytest.mark.parametrize("name, speed", [("trot_0p5", 0.5), ("trot_0p3", 0.3), ("trot_0p1", 0.1)])
+def test_shipped_gaits_load_and_share_the_robot(name, speed):
+    s = load_spec(ROOT / "gaits" / f"{name}.toml")
+    assert s.name == name and s.gait.speed_mps == speed
+    assert s.robot == load_spec(ROOT / "gaits" / "trot_0p5.toml").robot
+    raw = tomllib.loads((ROOT / "gaits" / f"{name}.toml").read_text())
+    assert "robot" in raw and "inertia_kgm2" in raw["robot"]  # written out, not defaulted
+
+
+def test_overrides_are_validated_and_hashed(tmp_path):
+    base = load_spec(ROOT / "gaits" / "trot_0p5.toml")
+    s = load_spec(ROOT / "gaits" / "trot_0p5.toml", ["synth.W_v=0", "floquet.vertices='all'"])
+    assert s.synth.W_v == 0 and s.vertex_indices() == list(range(60))
+    assert spec_sha256(s) != spec_sha256(base)
+    assert " " not in canonical_json(s)
+    with pytest.raises(SpecError, match="dotted.key=value"):
+        load_spec(ROOT / "gaits" / "trot_0p5.toml", ["nokey"])
+
+
+def test_bad_toml_syntax(tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_text("name = \n")
+    with pytest.raises(SpecError, match="not valid TOML"):
+        load_spec(p)
