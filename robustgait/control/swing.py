@@ -1,0 +1,122 @@
+"""Bézier swing-foot curves (paper §V: swing feet on Bézier polynomials between footholds).
+
+A swing runs from the last foothold ``p0`` to the next one ``p1`` in ``duration_s``. With the
+phase ``s = t / duration_s`` in [0, 1]:
+
+* horizontally (x, y) it follows the quintic Bézier curve with control points
+  ``p0, p0, p0, p1, p1, p1``, i.e. ``p0 + (p1 - p0) (10 s^3 - 15 s^4 + 6 s^5)``: zero velocity and
+  zero acceleration at lift-off and touchdown;
+* vertically it rises from ``z0`` to the apex ``max(z0, z1) + apex_height_m`` over the first half
+  and descends to ``z1`` over the second, each half the same quintic Bézier in its own local phase.
+  The apex is reached at ``s = 1/2`` with zero vertical velocity and acceleration, so the curve is
+  twice continuously differentiable and the apex clears a step of either sign by
+  ``apex_height_m``.
+
+Velocities and accelerations are with respect to time (m/s, m/s²), ready for the whole-body
+controller's swing-foot outputs (eq. 32–33).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+__all__ = ["SwingPoint", "bezier", "swing_curve"]
+
+
+@dataclass(frozen=True)
+class SwingPoint:
+    """Position (m), velocity (m/s) and acceleration (m/s²) of a swing foot, each shape (3,)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+
+
+def bezier(control_points: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bézier curve and its first two derivatives with respect to the phase ``s``.
+
+    .. math:: B(s) = \\sum_{i=0}^{n} \\binom{n}{i} s^i (1 - s)^{n-i} P_i
+
+    Parameters
+    ----------
+    control_points : ndarray, shape (n + 1, d) or (n + 1,)
+        Control points :math:`P_0 \\dots P_n`.
+    s : float
+        Phase in [0, 1] (not clipped here).
+
+    Returns
+    -------
+    (B, dB/ds, d²B/ds²) : tuple of ndarray, each of shape (d,) (or scalars for 1-D input)
+    """
+    P = np.asarray(control_points, dtype=float)
+    n = P.shape[0] - 1
+
+    def basis(deg: int) -> np.ndarray:
+        if deg < 0:
+            return np.zeros(0)
+        return np.array([comb(deg, i) * s**i * (1.0 - s) ** (deg - i) for i in range(deg + 1)])
+
+    b0 = basis(n) @ P
+    d1 = n * np.diff(P, axis=0)  # control points of the derivative curve
+    b1 = basis(n - 1) @ d1 if n >= 1 else np.zeros_like(b0)
+    d2 = (n - 1) * np.diff(d1, axis=0) if n >= 2 else None
+    b2 = basis(n - 2) @ d2 if d2 is not None else np.zeros_like(b0)
+    return b0, b1, b2
+
+
+def _quintic_blend(a: float | np.ndarray, b: float | np.ndarray, s: float):
+    """Quintic Bézier with control points (a, a, a, b, b, b): value, d/ds, d²/ds²."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    return bezier(np.stack([a, a, a, b, b, b]), s)
+
+
+def swing_curve(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    apex_height_m: float,
+    s: float,
+    duration_s: float,
+) -> SwingPoint:
+    """Swing-foot target at phase ``s`` of a swing from ``p0`` to ``p1``.
+
+    Parameters
+    ----------
+    p0, p1 : array_like, shape (3,)
+        Last and next foothold (world, m).
+    apex_height_m : float
+        Apex height above the higher of the two footholds (>= 0).
+    s : float
+        Phase ``t / duration_s``; values outside [0, 1] are clipped (the foot then rests at a
+        foothold with zero velocity).
+    duration_s : float
+        Swing duration (> 0).
+
+    Returns
+    -------
+    SwingPoint
+        Position, velocity and acceleration in world axes.
+    """
+    if not duration_s > 0:
+        raise ValueError(f"duration_s must be > 0 (got {duration_s}); give the swing time in s")
+    if not apex_height_m >= 0:
+        raise ValueError(f"apex_height_m must be >= 0 (got {apex_height_m}); e.g. 0.08")
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    s = float(np.clip(s, 0.0, 1.0))
+    xy, dxy, ddxy = _quintic_blend(p0[:2], p1[:2], s)
+    apex = max(p0[2], p1[2]) + apex_height_m
+    if s <= 0.5:  # local phase 2 s: ds_local/ds = 2
+        z, dz, ddz = _quintic_blend(p0[2], apex, 2.0 * s)
+    else:
+        z, dz, ddz = _quintic_blend(apex, p1[2], 2.0 * s - 1.0)
+    dz, ddz = 2.0 * dz, 4.0 * ddz
+    T = duration_s
+    return SwingPoint(
+        pos=np.array([xy[0], xy[1], z]),
+        vel=np.array([dxy[0], dxy[1], dz]) / T,
+        acc=np.array([ddxy[0], ddxy[1], ddz]) / (T * T),
+    )

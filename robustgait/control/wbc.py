@@ -1,0 +1,681 @@
+"""QP whole-body controller of the A1 (paper §V, eq. 31–33).
+
+At every 1 ms step the controller solves, over joint torques τ (12), ground-reaction forces f of
+the stance feet (3 each, world axes, acting on the robot) and the output defect δ,
+
+.. math::
+
+    \\min_{\\tau, f, \\delta}\\; \\tfrac{\\gamma_1}{2}\\|\\tau\\|^2
+        + \\tfrac{\\gamma_2}{2}\\|f - f_{des}\\|^2 + \\tfrac{\\gamma_3}{2}\\|\\delta\\|^2
+
+subject to
+
+* output dynamics (eq. 32–33):
+  :math:`\\ddot h = \\ddot h_{des} - K_P \\tilde h - K_D \\dot{\\tilde h} + \\delta`
+  with :math:`\\tilde h = h - h_{des}`;
+* no slip at the stance feet: :math:`J_c \\ddot q + \\dot J_c \\dot q = 0`;
+* :math:`|\\tau_i| \\le \\tau_{max}`, the linearized friction cone
+  :math:`|f_x|, |f_y| \\le \\mu/\\sqrt 2\\, f_z`, :math:`0 \\le f_z \\le f_{max}`;
+
+where the accelerations are affine in (τ, f) through eq. (31) solved for q̈,
+:math:`\\ddot q = D^{-1}(S^\\top \\tau + J_c^\\top f - F)`, with D, F from MuJoCo (``qM`` factor,
+``qfrc_bias - qfrc_passive``). The outputs h are the base position (COM or trunk origin, world),
+the base orientation (rotation-vector error of the trunk frame, world axes; targets given as
+roll, pitch, yaw, Z-Y-X) and the swing-foot positions (foot-sphere centres, world).
+
+Timing (DESIGN trap 14): call :meth:`WholeBodyController.step` between ``mj_step1`` and
+``mj_step2`` (or use :meth:`WholeBodyController.advance`), and read contact forces after
+``mj_step2``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from robustgait.sim.a1 import JOINT_NAMES, LEGS
+
+__all__ = [
+    "BACKENDS",
+    "WBCConfigError",
+    "WBCOutput",
+    "WBCParams",
+    "WBCStatus",
+    "WBCTargets",
+    "WholeBodyController",
+    "rpy_from_matrix",
+    "matrix_from_rpy",
+]
+
+BACKENDS: tuple[str, ...] = ("daqp", "piqp")
+N_JOINTS = 12
+N_LEGS = 4
+
+
+class WBCConfigError(ValueError):
+    """Bad WBC parameter, target or model (the message names the field and the fix)."""
+
+
+class WBCStatus:
+    """Named outcomes of one WBC step (a step never raises on a failed solve)."""
+
+    SOLVED = "solved"
+    FALLBACK_PREVIOUS = "fallback_previous"  # QP failed: previous step's torques reused
+    FALLBACK_GRAVITY = "fallback_gravity"  # QP failed: static gravity/f_des compensation
+
+    FALLBACKS = frozenset({FALLBACK_PREVIOUS, FALLBACK_GRAVITY})
+
+
+@dataclass(frozen=True)
+class WBCParams:
+    """Weights, gains and limits of the WBC QP (eq. 33; paper §VI-A values as defaults).
+
+    Attributes
+    ----------
+    gamma_tau, gamma_f, gamma_delta : float
+        γ₁ (torques, 1/(N m)²), γ₂ (force tracking, 1/N²), γ₃ (output defect, s⁴/m²).
+    kp, kd : float
+        K_P (1/s²) and K_D (1/s) of the output dynamics, the same for every output.
+    mu : float
+        Friction coefficient of the linearized cone |f_x|, |f_y| <= mu / sqrt(2) f_z.
+    f_max_N : float
+        Upper bound of each stance foot's normal force.
+    tau_max_Nm : float
+        Torque bound; the smaller of it and the model's actuator control range is used.
+    base_output : {"com", "trunk"}
+        Base position output: the whole-robot COM (as the SRB template's r) or the trunk origin.
+    fallback : {"previous", "gravity"}
+        What a failed solve applies: the last solved torques (gravity compensation if there is
+        none yet), or always the static compensation ``tau = F_j - J_c,j^T f_des``.
+    """
+
+    gamma_tau: float = 1.0
+    gamma_f: float = 1e4
+    gamma_delta: float = 1e6
+    kp: float = 400.0
+    kd: float = 40.0
+    mu: float = 0.6
+    f_max_N: float = 250.0
+    tau_max_Nm: float = 33.5
+    base_output: Literal["com", "trunk"] = "com"
+    fallback: Literal["previous", "gravity"] = "previous"
+
+    def __post_init__(self) -> None:
+        for name in ("gamma_tau", "gamma_f", "gamma_delta", "mu", "f_max_N", "tau_max_Nm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise WBCConfigError(f"{name} must be finite and > 0 (got {value})")
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise WBCConfigError(f"{name} must be finite and >= 0 (got {value})")
+        if self.base_output not in ("com", "trunk"):
+            raise WBCConfigError(f"base_output must be 'com' or 'trunk' (got {self.base_output!r})")
+        if self.fallback not in ("previous", "gravity"):
+            raise WBCConfigError(
+                f"fallback must be 'previous' or 'gravity' (got {self.fallback!r})"
+            )
+
+
+def _vec(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.shape != shape:
+        raise WBCConfigError(f"{name} must have shape {shape} (got {arr.shape})")
+    if not np.all(np.isfinite(arr)):
+        raise WBCConfigError(f"{name} must be finite (got {arr})")
+    return arr
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+_ZERO43 = ((0.0,) * 3,) * 4
+
+
+@dataclass(frozen=True)
+class WBCTargets:
+    """Targets of one WBC step (world frame, SI).
+
+    Attributes
+    ----------
+    stance : (4,) bool
+        Stance mask in ``LEGS`` order (FR, FL, RR, RL).
+    f_des : (4, 3)
+        Desired ground-reaction forces on the robot, N (rows of swing legs are ignored).
+    base_pos, base_vel, base_acc : (3,)
+        Base position target (COM or trunk, per ``WBCParams.base_output``) and its derivatives.
+    base_rpy : (3,)
+        Trunk roll, pitch, yaw target (Z-Y-X), rad.
+    base_omega, base_omega_dot : (3,)
+        Trunk angular velocity (rad/s) and acceleration (rad/s²) targets in world axes.
+    swing_pos, swing_vel, swing_acc : (4, 3)
+        Foot-centre targets of the swing legs (rows of stance legs are ignored).
+    """
+
+    stance: np.ndarray
+    f_des: np.ndarray
+    base_pos: np.ndarray
+    base_rpy: np.ndarray
+    base_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_acc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_omega_dot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    swing_pos: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+    swing_vel: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+    swing_acc: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+
+    def __post_init__(self) -> None:
+        stance = np.array(self.stance, dtype=bool)
+        if stance.shape != (N_LEGS,):
+            raise WBCConfigError(f"stance must have shape (4,) (got {stance.shape})")
+        object.__setattr__(self, "stance", stance)
+        for name in (
+            "base_pos",
+            "base_vel",
+            "base_acc",
+            "base_rpy",
+            "base_omega",
+            "base_omega_dot",
+        ):
+            object.__setattr__(self, name, _vec(getattr(self, name), (3,), name))
+        for name in ("f_des", "swing_pos", "swing_vel", "swing_acc"):
+            object.__setattr__(self, name, _vec(getattr(self, name), (N_LEGS, 3), name))
+
+
+@dataclass(frozen=True)
+class WBCOutput:
+    """Result of one WBC step.
+
+    Attributes
+    ----------
+    tau : (12,) joint torques to apply, N m (joint order of ``JOINT_NAMES``).
+    f : (4, 3) the QP's ground-reaction forces, N, zero rows for swing legs (on a fallback:
+        ``f_des`` of the stance legs).
+    delta_norm : Euclidean norm of the output defect δ (m/s², rad/s²; NaN on a fallback).
+    status : one of :class:`WBCStatus`.
+    solve_time_s, build_time_s : wall times of the QP solve and of building it.
+    noslip_residual : max |J_c q̈ + J̇_c q̇| over stance-foot rows implied by (tau, f), m/s².
+    qacc : (18,) generalized acceleration implied by (tau, f) through eq. (31).
+    n_iter : solver iterations (0 on a fallback before any solver ran).
+    """
+
+    tau: np.ndarray
+    f: np.ndarray
+    delta_norm: float
+    status: str
+    solve_time_s: float
+    build_time_s: float
+    noslip_residual: float
+    qacc: np.ndarray
+    n_iter: int
+
+
+def matrix_from_rpy(rpy: np.ndarray) -> np.ndarray:
+    """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) (Z-Y-X, as the SRB template's α)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (Z-Y-X) of a rotation matrix; pitch in [-π/2, π/2]."""
+    return np.array(
+        [
+            math.atan2(R[2, 1], R[2, 2]),
+            math.asin(max(-1.0, min(1.0, -R[2, 0]))),
+            math.atan2(R[1, 0], R[0, 0]),
+        ]
+    )
+
+
+def _quat_from_rpy(rpy: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    hr, hp, hy = 0.5 * float(rpy[0]), 0.5 * float(rpy[1]), 0.5 * float(rpy[2])
+    cr, sr, cp, sp = math.cos(hr), math.sin(hr), math.cos(hp), math.sin(hp)
+    cy, sy = math.cos(hy), math.sin(hy)
+    return (
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
+    )
+
+
+def _rotation_error(quat: np.ndarray, rpy_des: np.ndarray) -> np.ndarray:
+    """Rotation vector of R R_desᵀ in world axes (its rate is ω − ω_des for small errors).
+
+    ``quat`` is the trunk's (w, x, y, z) quaternion. Computed as q ⊗ q_des⁻¹ in scalar math:
+    no gimbal lock and no yaw wrap-around, unlike a difference of roll-pitch-yaw angles.
+    """
+    w1, x1, y1, z1 = (float(v) for v in quat)
+    w2, x2, y2, z2 = _quat_from_rpy(rpy_des)
+    # q1 ⊗ conj(q2)
+    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    x = -w1 * x2 + x1 * w2 - y1 * z2 + z1 * y2
+    y = -w1 * y2 + x1 * z2 + y1 * w2 - z1 * x2
+    z = -w1 * z2 - x1 * y2 + y1 * x2 + z1 * w2
+    if w < 0.0:  # shortest rotation
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 if s < 1e-12 else 2.0 * math.atan2(s, w) / s
+    return np.array([k * x, k * y, k * z])
+
+
+@dataclass
+class _Pattern:
+    """Per-stance-pattern constants and work arrays of the QP.
+
+    The QP is ``min ½xᵀHx + gᵀx`` s.t. ``A_eq x = b_eq`` (first ``n_eq`` rows of ``A``),
+    ``G x <= 0`` (the friction-pyramid rows below them) and ``x_lo <= x <= x_hi``, with
+    ``x = (τ, f_stance, δ)``. ``A`` has δ's ``-I`` block and the cone rows filled in once; each
+    step only overwrites the (τ, f) columns of the equality rows, ``g`` and ``b_eq``.
+    """
+
+    stance: np.ndarray
+    swing: np.ndarray
+    n_h: int
+    n_eq: int
+    n_f: int
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b_eq: np.ndarray
+    x_lo: np.ndarray
+    x_hi: np.ndarray
+    J: np.ndarray  # (n_eq, nv): output rows, then stance-foot rows
+    X: np.ndarray  # J D⁻¹
+    jdq: np.ndarray  # J̇ q̇
+    backend: _DaqpBackend | _PiqpBackend | None = None
+
+    @property
+    def n(self) -> int:
+        return self.H.shape[0]
+
+    @property
+    def A_eq(self) -> np.ndarray:
+        return self.A[: self.n_eq]
+
+    @property
+    def G(self) -> np.ndarray:
+        return self.A[self.n_eq :]
+
+
+class _DaqpBackend:
+    """Dense DAQP workspace of one stance pattern, reused with ``update`` (working set kept)."""
+
+    def __init__(self, pat: _Pattern) -> None:
+        import daqp
+
+        self._daqp = daqp
+        n, n_eq, n_g = pat.n, pat.n_eq, pat.G.shape[0]
+        self._bu = np.concatenate([pat.x_hi, np.zeros(n_eq + n_g)])
+        self._bl = np.concatenate([pat.x_lo, np.zeros(n_eq), np.full(n_g, -np.inf)])
+        self._sense = np.zeros(n + n_eq + n_g, dtype=np.int32)
+        self._sense[n : n + n_eq] = 5  # equality rows
+        self._eq = slice(n, n + n_eq)
+        self._model: object | None = None
+
+    def solve(self, pat: _Pattern) -> tuple[np.ndarray | None, int]:
+        self._bu[self._eq] = pat.b_eq
+        self._bl[self._eq] = pat.b_eq
+        if self._model is None:
+            self._model = self._daqp.Model()
+            flag, _ = self._model.setup(pat.H, pat.g, pat.A, self._bu, self._bl, self._sense)
+            if flag < 0:
+                self._model = None
+                return None, 0
+        elif self._model.update(f=pat.g, A=pat.A, bupper=self._bu, blower=self._bl) < 0:
+            self._model = None
+            return None, 0
+        x, _, exitflag, info = self._model.solve()
+        if exitflag < 1:
+            self._model = None  # the next solve starts from a clean workspace
+            return None, int(info.get("iterations", 0))
+        return np.asarray(x, dtype=float), int(info["iterations"])
+
+
+class _PiqpBackend:
+    """Dense PIQP (interior point) of one stance pattern; missing bounds are ±inf (facts §13)."""
+
+    def __init__(self, pat: _Pattern) -> None:
+        import piqp
+
+        self._piqp = piqp
+        self._solver: object | None = None
+
+    def solve(self, pat: _Pattern) -> tuple[np.ndarray | None, int]:
+        piqp = self._piqp
+        A_eq = np.asfortranarray(pat.A_eq)
+        if self._solver is None:
+            solver = piqp.DenseSolver()
+            solver.settings.verbose = False
+            n_g = pat.G.shape[0]
+            solver.setup(
+                np.asfortranarray(pat.H),
+                pat.g,
+                A_eq,
+                pat.b_eq,
+                np.asfortranarray(pat.G),
+                np.full(n_g, -np.inf),
+                np.zeros(n_g),
+                pat.x_lo,
+                pat.x_hi,
+            )
+            self._solver = solver
+        else:
+            self._solver.update(c=pat.g, A=A_eq, b=pat.b_eq)
+        status = self._solver.solve()
+        n_iter = int(self._solver.result.info.iter)
+        if status != piqp.PIQP_SOLVED:
+            self._solver = None
+            return None, n_iter
+        return np.array(self._solver.result.x, dtype=float), n_iter
+
+
+class WholeBodyController:
+    """QP whole-body controller of eq. (33) on the project's A1 model.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A scene from :func:`robustgait.sim.a1.load_model` (free-floating A1, 12 motors, gear 1).
+    params : WBCParams, optional
+        Weights, gains and limits (paper defaults).
+    backend : {"daqp", "piqp"}
+        Dense QP solver; daqp (active set, exact) is the default.
+
+    Attributes
+    ----------
+    n_steps, n_failures : int
+        Steps taken and failed solves (handled by the fallback of ``params.fallback``).
+    mass_kg : float
+        Robot mass (the trunk's subtree, payload included).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        params: WBCParams | None = None,
+        backend: str = "daqp",
+    ) -> None:
+        if backend not in BACKENDS:
+            raise WBCConfigError(f"backend must be one of {BACKENDS} (got {backend!r})")
+        self.model = model
+        self.params = WBCParams() if params is None else params
+        self.backend = backend
+        self._check_model(model)
+        name2id = mujoco.mj_name2id
+        self._trunk = name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        self._calf = [name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_calf") for leg in LEGS]
+        self._site = [name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in LEGS]
+        foot_geom = name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "FR_foot")
+        self.foot_radius_m = float(model.geom_size[foot_geom, 0])
+        self.mass_kg = float(model.body_subtreemass[self._trunk])
+        self.gravity = np.array(model.opt.gravity, dtype=float)
+        ctrl_max = np.minimum(-model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1])
+        self.tau_max_Nm = np.minimum(self.params.tau_max_Nm, ctrl_max)
+        self.n_steps = 0
+        self.n_failures = 0
+        self._patterns: dict[bytes, _Pattern] = {}
+        self._last_tau: np.ndarray | None = None
+        self._jdot = np.zeros((3, model.nv))
+        self._down = np.array([0.0, 0.0, self.foot_radius_m])
+
+    @staticmethod
+    def _check_model(model: mujoco.MjModel) -> None:
+        if model.nv != 18 or model.nu != N_JOINTS:
+            raise WBCConfigError(
+                f"model must be the free-floating A1 (nv = 18, nu = 12; got nv = {model.nv}, "
+                f"nu = {model.nu}); build it with robustgait.sim.a1.load_model"
+            )
+        for i, name in enumerate(JOINT_NAMES):
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            ok = (
+                jid >= 0
+                and model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT
+                and model.actuator_trnid[i, 0] == jid
+                and model.jnt_dofadr[jid] == 6 + i
+                and model.actuator_gear[i, 0] == 1.0
+            )
+            if not ok:
+                raise WBCConfigError(
+                    f"actuator {i} must drive {name} (dof {6 + i}) with gear 1; build the model "
+                    "with robustgait.sim.a1.load_model"
+                )
+
+    # ------------------------------------------------------------------ setup per stance pattern
+    def _new_backend(self, pat: _Pattern) -> _DaqpBackend | _PiqpBackend:
+        return _DaqpBackend(pat) if self.backend == "daqp" else _PiqpBackend(pat)
+
+    def _pattern(self, stance: np.ndarray) -> _Pattern:
+        key = stance.tobytes()
+        pat = self._patterns.get(key)
+        if pat is not None:
+            return pat
+        p, nv = self.params, self.model.nv
+        st = np.flatnonzero(stance)
+        sw = np.flatnonzero(~stance)
+        n_c, n_s = len(st), len(sw)
+        n_h = 6 + 3 * n_s
+        n_f = 3 * n_c
+        n_eq = n_h + n_f
+        n = N_JOINTS + n_f + n_h
+        H = np.diag(
+            np.concatenate(
+                [
+                    np.full(N_JOINTS, p.gamma_tau),
+                    np.full(n_f, p.gamma_f),
+                    np.full(n_h, p.gamma_delta),
+                ]
+            )
+        )
+        x_lo = np.full(n, -np.inf)
+        x_hi = np.full(n, np.inf)
+        x_lo[:N_JOINTS] = -self.tau_max_Nm
+        x_hi[:N_JOINTS] = self.tau_max_Nm
+        fz = N_JOINTS + 3 * np.arange(n_c) + 2
+        x_lo[fz] = 0.0
+        x_hi[fz] = p.f_max_N
+        A = np.zeros((n_eq + 4 * n_c, n))
+        A[:n_h, N_JOINTS + n_f :] = -np.eye(n_h)  # output rows: ... - δ = b
+        # Linearized friction cone, 4 rows per stance foot: ±f_x − c f_z <= 0, ±f_y − c f_z <= 0.
+        c = p.mu / math.sqrt(2.0)
+        for k in range(n_c):
+            col = N_JOINTS + 3 * k
+            for r, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
+                A[n_eq + 4 * k + r, col + axis] = sign
+                A[n_eq + 4 * k + r, col + 2] = -c
+        pat = _Pattern(
+            stance=st,
+            swing=sw,
+            n_h=n_h,
+            n_eq=n_eq,
+            n_f=n_f,
+            H=H,
+            g=np.zeros(n),
+            A=A,
+            b_eq=np.zeros(n_eq),
+            x_lo=x_lo,
+            x_hi=x_hi,
+            J=np.zeros((n_eq, nv)),
+            X=np.zeros((n_eq, nv)),
+            jdq=np.zeros(n_eq),
+        )
+        pat.backend = self._new_backend(pat)
+        self._patterns[key] = pat
+        return pat
+
+    # ------------------------------------------------------------------ the step
+    def base_position(self, data: mujoco.MjData) -> np.ndarray:
+        """Current base position output (COM or trunk origin, world, m)."""
+        if self.params.base_output == "com":
+            return data.subtree_com[self._trunk].copy()
+        return data.xpos[self._trunk].copy()
+
+    def hold_targets(self, data: mujoco.MjData) -> WBCTargets:
+        """Targets that hold the current pose: all feet in stance, f_des = m g / 4 each."""
+        R = data.xmat[self._trunk].reshape(3, 3)
+        f_des = np.zeros((N_LEGS, 3))
+        f_des[:, 2] = -self.mass_kg * self.gravity[2] / N_LEGS
+        return WBCTargets(
+            stance=np.ones(N_LEGS, dtype=bool),
+            f_des=f_des,
+            base_pos=self.base_position(data),
+            base_rpy=rpy_from_matrix(R),
+            swing_pos=data.site_xpos[self._site].copy(),
+        )
+
+    def _build(self, data: mujoco.MjData, targets: WBCTargets, pat: _Pattern) -> np.ndarray:
+        """Fill the pattern's QP arrays for the current state; returns F = bias − passive."""
+        m, p = self.model, self.params
+        qvel = data.qvel
+        J, jdq, n_h = pat.J, pat.jdq, pat.n_h
+        jdq[:] = 0.0
+        h_err = np.empty(n_h)
+        hd_err = np.empty(n_h)
+        a_ff = np.empty(n_h)
+        # Base position output (rows 0:3).
+        if p.base_output == "com":
+            mujoco.mj_jacSubtreeCom(m, data, J[0:3], self._trunk)
+            h_err[0:3] = data.subtree_com[self._trunk] - targets.base_pos
+            hd_err[0:3] = J[0:3] @ qvel - targets.base_vel
+        else:
+            J[0:3, :] = 0.0
+            J[0:3, 0:3] = np.eye(3)  # free joint: qvel[0:3] is the trunk origin's world velocity
+            h_err[0:3] = data.xpos[self._trunk] - targets.base_pos
+            hd_err[0:3] = qvel[0:3] - targets.base_vel
+        a_ff[0:3] = targets.base_acc
+        # Orientation output (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body
+        # and J̇q̇ = 0 (DESIGN trap 15).
+        R = data.xmat[self._trunk].reshape(3, 3)
+        J[3:6, :] = 0.0
+        J[3:6, 3:6] = R
+        h_err[3:6] = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
+        hd_err[3:6] = R @ qvel[3:6] - targets.base_omega
+        a_ff[3:6] = targets.base_omega_dot
+        # Swing feet: foot-sphere centres.
+        jdot = self._jdot
+        for k, leg in enumerate(pat.swing):
+            rows = slice(6 + 3 * k, 9 + 3 * k)
+            point = data.site_xpos[self._site[leg]]
+            mujoco.mj_jac(m, data, J[rows], None, point, self._calf[leg])
+            mujoco.mj_jacDot(m, data, jdot, None, point, self._calf[leg])
+            jdq[rows] = jdot @ qvel
+            h_err[rows] = point - targets.swing_pos[leg]
+            hd_err[rows] = J[rows] @ qvel - targets.swing_vel[leg]
+            a_ff[rows] = targets.swing_acc[leg]
+        # Stance feet: the contact point one radius below the centre, fixed to the calf.
+        for k, leg in enumerate(pat.stance):
+            rows = slice(n_h + 3 * k, n_h + 3 * k + 3)
+            point = data.site_xpos[self._site[leg]] - self._down
+            mujoco.mj_jac(m, data, J[rows], None, point, self._calf[leg])
+            mujoco.mj_jacDot(m, data, jdot, None, point, self._calf[leg])
+            jdq[rows] = jdot @ qvel
+
+        # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor.
+        X = pat.X
+        mujoco.mj_solveM(m, data, X, J)
+        F = data.qfrc_bias - data.qfrc_passive
+        XF = X @ F
+        if p.base_output == "com":
+            # Momentum balance m a_com = m g + Σ f holds for every (τ, f), so
+            # J̇_com q̇ = g + J_com D⁻¹ F exactly (no finite differences needed; trap 15).
+            jdq[0:3] = self.gravity + XF[0:3]
+        # Rows: J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0]   (eq. 33)
+        A_eq = pat.A[: pat.n_eq]
+        A_eq[:, :N_JOINTS] = X[:, 6:]
+        np.matmul(X, J[n_h:].T, out=A_eq[:, N_JOINTS : N_JOINTS + pat.n_f])
+        b_eq = pat.b_eq
+        np.subtract(XF, jdq, out=b_eq)
+        b_eq[:n_h] += a_ff - p.kp * h_err - p.kd * hd_err
+        pat.g[N_JOINTS : N_JOINTS + pat.n_f] = targets.f_des[pat.stance].ravel()
+        pat.g[N_JOINTS : N_JOINTS + pat.n_f] *= -p.gamma_f
+        return F
+
+    def step(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
+        """Solve the WBC QP (eq. 33) for the current state; call between mj_step1 and mj_step2.
+
+        Never raises on a failed solve: the fallback of ``params.fallback`` is applied, counted
+        in ``n_failures`` and reported in ``status``.
+        """
+        t0 = time.perf_counter()
+        p = self.params
+        pat = self._pattern(targets.stance)
+        F = self._build(data, targets, pat)
+        t1 = time.perf_counter()
+        try:
+            x, n_iter = pat.backend.solve(pat)
+        except Exception:  # noqa: BLE001 - a solver error must never stop the simulation
+            x, n_iter = None, 0
+            pat.backend = self._new_backend(pat)
+        t2 = time.perf_counter()
+        self.n_steps += 1
+
+        n_f, n_h = pat.n_f, pat.n_h
+        Jc = pat.J[n_h:]
+        if x is not None and math.isfinite(float(x.sum())):  # sum is NaN/inf iff an entry is
+            tau = x[:N_JOINTS].copy()
+            f_st = x[N_JOINTS : N_JOINTS + n_f]
+            delta = x[N_JOINTS + n_f :]
+            delta_norm = math.sqrt(float(delta @ delta))
+            status = WBCStatus.SOLVED
+            self._last_tau = tau
+        else:
+            self.n_failures += 1
+            f_st = targets.f_des[pat.stance].ravel()
+            delta_norm = float("nan")
+            if p.fallback == "previous" and self._last_tau is not None:
+                tau = self._last_tau.copy()
+                status = WBCStatus.FALLBACK_PREVIOUS
+            else:
+                # Static compensation: joint rows of eq. (31) with q̈ = 0 and f = f_des.
+                tau = np.clip(F[6:] - Jc[:, 6:].T @ f_st, -self.tau_max_Nm, self.tau_max_Nm)
+                status = WBCStatus.FALLBACK_GRAVITY
+        gen = Jc.T @ f_st - F
+        gen[6:] += tau
+        qacc = np.empty((1, self.model.nv))
+        mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
+        qacc = qacc.ravel()
+        noslip = Jc @ qacc + pat.jdq[n_h:]
+        f_out = np.zeros((N_LEGS, 3))
+        f_out[pat.stance] = f_st.reshape(-1, 3)
+        return WBCOutput(
+            tau=tau,
+            f=f_out,
+            delta_norm=delta_norm,
+            status=status,
+            solve_time_s=t2 - t1,
+            build_time_s=t1 - t0,
+            noslip_residual=float(np.abs(noslip).max()) if noslip.size else 0.0,
+            qacc=qacc,
+            n_iter=n_iter,
+        )
+
+    def advance(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
+        """One simulation step with the WBC in the loop (DESIGN trap 14).
+
+        ``mj_step1`` (kinematics, D, F of the current state), :meth:`step`, write ``ctrl``,
+        ``mj_step2`` (constraint forces, integration). Contact forces read afterwards belong to
+        this step.
+        """
+        mujoco.mj_step1(self.model, data)
+        out = self.step(data, targets)
+        data.ctrl[:] = out.tau
+        mujoco.mj_step2(self.model, data)
+        return out
