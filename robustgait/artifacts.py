@@ -28,7 +28,14 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "linearize": 1,
     "floquet": 1,
     "synth": 1,
+    "validate": 1,
 }
+# the synthesis stages hash only the spec fields they read (not scenarios or WBC settings)
+SYNTHESIS_STAGES = ("gait", "linearize", "floquet", "synth")
+
+
+def _hash_part(stage: str) -> bool:
+    return stage in SYNTHESIS_STAGES
 
 
 class ArtifactError(RuntimeError):
@@ -112,8 +119,8 @@ def write_artifact(
             h.attrs["schema_version"] = SCHEMA_VERSIONS[stage]
             h.attrs["robustgait_version"] = __version__
             h.attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-            h.attrs["spec_json"] = canonical_json(spec)
-            h.attrs["spec_sha256"] = spec_sha256(spec)
+            h.attrs["spec_json"] = canonical_json(spec, _hash_part(stage))
+            h.attrs["spec_sha256"] = spec_sha256(spec, _hash_part(stage))
             h.attrs["inputs_json"] = inputs_json
             _write_group(h, root)
         os.replace(tmp, path)
@@ -180,7 +187,7 @@ def read_artifact(path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC"
             f"{path}: schema version {a.get('schema_version')} but this robustgait reads "
             f"{SCHEMA_VERSIONS[stage]}; re-run `robustgait {stage} {spec_arg}`"
         )
-    if a.get("spec_sha256") != spec_sha256(spec):
+    if a.get("spec_sha256") != spec_sha256(spec, _hash_part(stage)):
         raise ArtifactError(
             f"{path}: made from a different spec (hash mismatch); re-run "
             f"`robustgait {stage} {spec_arg}` (or `robustgait run {spec_arg}`)"

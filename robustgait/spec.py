@@ -26,7 +26,7 @@ class SpecError(ValueError):
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -47,7 +47,12 @@ class Robot(_Frozen):
     )
     com_height_m: float = Field(0.2504, gt=0, description="nominal COM height above ground (m)")
     foot_offsets_m: list[Annotated[list[float], Field(min_length=2, max_length=2)]] = Field(
-        default=[[0.19428, -0.13360], [0.19428, 0.13050], [-0.17173, -0.13360], [-0.17173, 0.13050]],
+        default=[
+            [0.19428, -0.13360],
+            [0.19428, 0.13050],
+            [-0.17173, -0.13360],
+            [-0.17173, 0.13050],
+        ],
         description="nominal foot (x, y) relative to the COM in body axes (m), legs FR, FL, RR, RL",
     )
     gravity_mps2: float = Field(9.81, gt=0, description="gravitational acceleration (m/s^2)")
@@ -133,7 +138,9 @@ class Linearize(_Frozen):
     """Closed-loop Jacobians along the orbit (eq. 9, 28-30)."""
 
     method: Literal["exact", "paper"] = Field("exact", description="Jacobians used downstream")
-    fd_step: float = Field(1e-6, gt=0, description="central-difference step of the period-map check")
+    fd_step: float = Field(
+        1e-6, gt=0, description="central-difference step of the period-map check"
+    )
 
 
 class Floquet(_Frozen):
@@ -172,6 +179,87 @@ class Synth(_Frozen):
         return v
 
 
+class Scenario(_Frozen):
+    """A disturbance scenario for ``robustgait validate`` (a named table ``[scenarios.NAME]``).
+
+    ``none``: no disturbance. ``push``: a half-sine force on the COM along ``axis`` with peak
+    ``peak_N`` from ``start_s`` to ``end_s``. ``random_force``: a seeded, smooth random force in
+    the horizontal plane with magnitude at most ``max_N`` and correlation time
+    ``correlation_time_s``. The full-order plant also honours ``terrain`` and ``payload_kg``.
+    """
+
+    kind: Literal["none", "push", "random_force"]
+    duration_s: float = Field(10.0, gt=0, le=600, description="simulated time (s)")
+    axis: Literal["x", "y"] = Field("y", description="push direction (world axes)")
+    peak_N: float = Field(0.0, ge=0, description="peak of the half-sine push (N)")
+    start_s: float = Field(5.0, ge=0, description="push start (s)")
+    end_s: float = Field(7.0, gt=0, description="push end (s)")
+    max_N: float = Field(0.0, ge=0, description="largest random-force magnitude (N)")
+    correlation_time_s: float = Field(0.5, gt=0, description="random-force correlation time (s)")
+    seed: int = Field(0, ge=0, description="seed of the random force and of the terrain")
+    payload_kg: float = Field(0.0, ge=0, description="payload fixed to the trunk (kg), A1 only")
+    terrain: bool = Field(False, description="rough terrain of random blocks, A1 only")
+    terrain_block_height_m: float = Field(0.05, gt=0, description="block height (m)")
+    terrain_length_m: float = Field(30.0, gt=0, description="terrain length (m)")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        if self.kind == "push":
+            if self.end_s <= self.start_s:
+                raise ValueError(f"push starts at {self.start_s} s but ends at {self.end_s} s")
+            if self.end_s > self.duration_s:
+                raise ValueError(
+                    f"push ends at {self.end_s} s after the run ends ({self.duration_s} s)"
+                )
+        if self.kind == "random_force" and self.max_N <= 0:
+            raise ValueError("random_force needs max_N > 0")
+        return self
+
+
+class Failure(_Frozen):
+    """When a validation trial counts as failed (same for every controller)."""
+
+    max_tilt_rad: float = Field(0.6, gt=0, description="roll or pitch beyond this fails")
+    com_height_min_m: float = Field(0.12, gt=0, description="COM below this fails (m)")
+    com_height_max_m: float = Field(0.40, gt=0, description="COM above this fails (m)")
+    max_leg_reach_m: float = Field(
+        0.40, gt=0, description="stance foot farther than this from its hip fails (m)"
+    )
+
+
+class Validate(_Frozen):
+    """How the robust law of eq. (22) is applied in closed loop."""
+
+    feedback: Literal["qp_offset", "project"] = Field(
+        "qp_offset",
+        description="qp_offset: K Lambda^-1 dx enters the MPC QP as a linear cost offset on the "
+        "first input (constraints kept by the QP); project: added after the QP, then projected "
+        "on the friction cone and force bounds",
+    )
+    position_feedback: bool = Field(
+        True, description="include the COM position error in dx (False: position-free, trap 21)"
+    )
+    recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
+    reanchor_xy: bool = Field(
+        False, description="A1: re-anchor the x, y reference to the measured COM (trap 18)"
+    )
+
+
+class WBC(_Frozen):
+    """Whole-body controller of eq. (31)-(33) (full-order plant only; trap 20)."""
+
+    gamma_tau: float = Field(1.0, gt=0, description="gamma_1, torque weight")
+    gamma_f: float = Field(1e4, gt=0, description="gamma_2, force-tracking weight")
+    gamma_delta: float = Field(1e6, gt=0, description="gamma_3, output-defect weight")
+    kp: float = Field(400.0, ge=0, description="K_P of the output dynamics (1/s^2)")
+    kd: float = Field(40.0, ge=0, description="K_D of the output dynamics (1/s)")
+    swing_apex_m: float = Field(0.08, gt=0, description="swing-foot apex height (m)")
+    qp_solver: Literal["daqp", "piqp"] = Field("daqp", description="WBC QP backend")
+
+
+VALIDATION_FIELDS = ("scenarios", "failure", "validate", "wbc")
+
+
 class GaitSpec(_Frozen):
     """A whole gait spec: what every stage reads."""
 
@@ -184,6 +272,10 @@ class GaitSpec(_Frozen):
     linearize: Linearize = Linearize()
     floquet: Floquet = Floquet()
     synth: Synth = Synth()
+    scenarios: dict[str, Scenario] = Field(default_factory=dict)
+    failure: Failure = Failure()
+    validate_: Validate = Field(Validate(), alias="validate")
+    wbc: WBC = WBC()
 
     @model_validator(mode="after")
     def _cross_checks(self) -> GaitSpec:
@@ -201,6 +293,18 @@ class GaitSpec(_Frozen):
         return self
 
     # --- derived quantities -------------------------------------------------------------
+    @property
+    def validation(self) -> Validate:
+        return self.validate_
+
+    def scenario(self, name: str) -> Scenario:
+        if name not in self.scenarios:
+            known = ", ".join(sorted(self.scenarios)) or "none defined"
+            raise SpecError(
+                f"unknown scenario '{name}' (spec has: {known}); add a [scenarios.{name}] table"
+            )
+        return self.scenarios[name]
+
     def vertex_indices(self) -> list[int]:
         M = self.gait.period_samples
         return list(range(M)) if self.floquet.vertices == "all" else list(self.floquet.vertices)
@@ -259,10 +363,19 @@ def load_spec(path: str | Path, overrides: list[str] | None = None) -> GaitSpec:
         raise SpecError(_format_error(err, str(p))) from None
 
 
-def canonical_json(spec: GaitSpec) -> str:
-    """The resolved spec as canonical JSON: sorted keys, no whitespace."""
-    return json.dumps(spec.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+def canonical_json(spec: GaitSpec, synthesis_only: bool = False) -> str:
+    """The resolved spec as canonical JSON: sorted keys, no whitespace.
+
+    With ``synthesis_only`` the validation tables (scenarios, failure criteria, validate and
+    WBC settings) are left out: the synthesis stages hash only what they read, so adding a
+    scenario does not make the gains stale.
+    """
+    data = spec.model_dump(mode="json", by_alias=True)
+    if synthesis_only:
+        for key in VALIDATION_FIELDS:
+            data.pop(key, None)
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 
-def spec_sha256(spec: GaitSpec) -> str:
-    return hashlib.sha256(canonical_json(spec).encode()).hexdigest()
+def spec_sha256(spec: GaitSpec, synthesis_only: bool = False) -> str:
+    return hashlib.sha256(canonical_json(spec, synthesis_only).encode()).hexdigest()

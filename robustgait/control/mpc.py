@@ -23,7 +23,7 @@ import numpy as np
 
 from robustgait.control.qp import Backend, QPResult, QPSolver
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
-from robustgait.model.srb import NX, SRBParams, A_op, d_op, rotation_z
+from robustgait.model.srb import NX, A_op, SRBParams, d_op, rotation_z
 from robustgait.spec import GaitSpec
 
 N_PER_STEP = 6  # two stance legs x 3 force components
@@ -173,10 +173,27 @@ class ConvexMPC:
         g = qSu.T @ (x_free - self.x_des) - r_bar * self._u_des
         return QPData(H=H, g=g, legs=legs, Su=Su, x_free=x_free)
 
-    def solve(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> MPCSolution:
-        """pi(k, x): solve the QP with the configured backend."""
+    def solve(
+        self,
+        k: int,
+        x: np.ndarray,
+        stance_xy: np.ndarray,
+        v_offset: np.ndarray | None = None,
+    ) -> MPCSolution:
+        """pi(k, x): solve the QP with the configured backend.
+
+        ``v_offset`` (12,) puts an auxiliary input into the QP as a linear cost offset on the
+        first input: g <- g - H[:, :6] v. Where no inequality is active this moves u_0 by
+        exactly v and leaves the rest of the plan unchanged (so the linearization's B_k is
+        the right input matrix); where the cone or a bound binds, the QP keeps it (trap 7).
+        """
         data = self.build(k, x, stance_xy)
-        res = self.solver.solve(data.H, data.g, self.lb, self.ub, self.G, self.h)
+        g = data.g
+        if v_offset is not None:
+            legs = data.legs[0]
+            v6 = np.concatenate([v_offset[3 * leg : 3 * leg + 3] for leg in legs])
+            g = g - data.H[:, :N_PER_STEP] @ v6
+        res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
             raise MPCError(
                 f"MPC QP failed at sample {k} with status '{res.status}'; the state left the "
@@ -185,6 +202,17 @@ class ConvexMPC:
         return MPCSolution(
             u0=self.first_input(data, res.x), U=res.x, qp=res, margin_N=self.margin(res.x)
         )
+
+    def project(self, u: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Project forces (12,) onto the friction pyramid and bounds; swing legs get zero.
+        Returns the projected forces and whether anything changed."""
+        f = u.reshape(4, 3).copy()
+        f[~contact] = 0.0
+        fz = np.clip(f[:, 2], 0.0, self.f_max)
+        lim = self.mu_c * fz
+        fxy = np.clip(f[:, 0:2], -lim[:, None], lim[:, None])
+        out = np.concatenate([fxy, fz[:, None]], axis=1).reshape(-1)
+        return out, bool(np.any(np.abs(out - u * np.repeat(contact, 3)) > 1e-12))
 
     def first_input(self, data: QPData, U: np.ndarray) -> np.ndarray:
         u0 = np.zeros(12, dtype=U.dtype)

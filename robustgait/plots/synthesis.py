@@ -1,25 +1,14 @@
-"""PNG figures beside the artifacts (matplotlib, Agg backend), written atomically."""
+"""Figures of the synthesis stages: orbit, ||H_k|| (Fig. 3), multipliers, stagewise norms."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from robustgait.artifacts import load  # noqa: E402
-
-
-def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+from robustgait.artifacts import load
+from robustgait.plots.figure import plt
+from robustgait.plots.figure import save as _save
 
 
 def gait_plot(folder: Path) -> Path:
@@ -94,28 +83,22 @@ def stagewise_plot(folder: Path) -> Path:
     """Norm squared of the frozen closed loop at every k against mu, per gain."""
     s = load(folder / "synth.h5")
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-    for ax, name in zip(axes, ("h2", "hinf")):
+    for ax, name in zip(axes, ("h2", "hinf"), strict=True):
         g = s.group(name)
         st = g.data["stagewise_norm_sq"]
         k = np.arange(st.size)
         finite = np.isfinite(st)
         ax.semilogy(k[finite], st[finite], "o-", ms=3, label="||T_k||^2 (frozen k)")
         if (~finite).any():
-            ax.plot(k[~finite], np.full((~finite).sum(), np.nanmax(st[finite]) * 2), "rx",
-                    label="unstable frozen k")
+            ax.plot(
+                k[~finite],
+                np.full((~finite).sum(), np.nanmax(st[finite]) * 2),
+                "rx",
+                label="unstable frozen k",
+            )
         ax.axhline(g.attrs["mu"], color="k", ls="--", label=f"mu = {g.attrs['mu']:.3g}")
         ax.set_title(name)
         ax.set_xlabel("sample k")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     return _save(fig, folder / "stagewise_norms.png")
-
-
-def for_stage(stage: str, folder: Path) -> list[Path]:
-    """The figures a stage's artifact supports."""
-    makers = {
-        "gait": [gait_plot],
-        "floquet": [h_norm_plot, multipliers_plot],
-        "synth": [multipliers_plot, stagewise_plot],
-    }.get(stage, [])
-    return [m(folder) for m in makers]

@@ -1,0 +1,53 @@
+"""The robust law of eq. (22): u = pi(k, x) + K Lambda_k^{-1} (x - x*_k).
+
+The orbit x*_k, Lambda_inv and K come from ``gait.h5``, ``floquet.h5`` and ``synth.h5``. The
+state is the augmented one of the linearization (footholds included when the exact method was
+used), in coordinates that move with the reference. The term is phase-locked: k is the gait
+sample, ``Lambda_inv`` is indexed modulo the Floquet period and the orbit modulo M. It acts on
+stance legs only (trap 7); how it reaches the plant (as a QP cost offset, or added and
+projected on the cone) is the caller's choice (:class:`~robustgait.spec.Validate`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RobustLaw:
+    """v_k = K Lambda_inv_k (z - z*_k), masked to the stance legs of sample k."""
+
+    K: np.ndarray  # (12, m)
+    Lambda_inv: np.ndarray  # (P+1, m, n)
+    Z_star: np.ndarray  # (M+1, n), orbit in moving coordinates
+    contact: np.ndarray  # (M, 4) bool
+    position_feedback: bool = True
+    name: str = "normal"
+
+    @property
+    def M(self) -> int:
+        return self.contact.shape[0]
+
+    @property
+    def n(self) -> int:
+        return self.Z_star.shape[1]
+
+    @classmethod
+    def zero(cls, Z_star: np.ndarray, contact: np.ndarray) -> RobustLaw:
+        """K = 0: the normal MPC."""
+        n = Z_star.shape[1]
+        return cls(np.zeros((12, 1)), np.zeros((2, 1, n)), Z_star, contact, True, "normal")
+
+    def error(self, k: int, z: np.ndarray) -> np.ndarray:
+        dz = z[: self.n] - self.Z_star[k % self.M]
+        if not self.position_feedback:
+            dz = dz.copy()
+            dz[0:3] = 0.0
+        return dz
+
+    def __call__(self, k: int, z: np.ndarray) -> np.ndarray:
+        P = self.Lambda_inv.shape[0] - 1
+        v = self.K @ (self.Lambda_inv[k % P] @ self.error(k, z))
+        return v * np.repeat(self.contact[k % self.M], 3)

@@ -1,0 +1,47 @@
+"""One validation trial's log and outcome, the same record for both plants."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from robustgait.artifacts import Group
+
+
+@dataclass
+class TrialLog:
+    """Time series (datasets) and outcome attributes of one controller's run.
+
+    Required attributes: ``survived`` (bool), ``failure_time_s`` (nan when survived),
+    ``failure_reason`` ('' when survived). Plants add their own series and figures.
+    """
+
+    controller: str
+    data: dict[str, np.ndarray] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def survived(self) -> bool:
+        return bool(self.attrs["survived"])
+
+    def to_group(self) -> Group:
+        return Group(data=dict(self.data), attrs=dict(self.attrs), units=dict(self.units))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Why and when a trial ended early (or that it did not)."""
+
+    survived: bool
+    failure_time_s: float = float("nan")
+    failure_reason: str = ""
+
+    def attrs(self) -> dict[str, Any]:
+        return {
+            "survived": self.survived,
+            "failure_time_s": self.failure_time_s,
+            "failure_reason": self.failure_reason,
+        }
