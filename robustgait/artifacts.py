@@ -1,8 +1,10 @@
 """The only h5py code: atomic artifact writes, checked reads, and inspection (DESIGN.md §4).
 
 Every artifact carries root attributes ``schema``, ``schema_version``, ``robustgait_version``,
-``created_utc``, ``spec_json``, ``spec_sha256`` and ``inputs_json`` (the upstream files with
-their sha256). A read refuses a file whose schema, version, spec hash or upstream hash does not
+``created_utc``, ``spec_json`` (the whole resolved spec), ``spec_sha256`` (its hash),
+``stage_spec_sha256`` (the hash of the spec sections the stage depends on,
+:data:`robustgait.spec.STAGE_SECTIONS`) and ``inputs_json`` (the upstream files with their
+sha256). A read refuses a file whose schema, version, stage spec hash or upstream hash does not
 match, with a one-line message that names the command to re-run.
 """
 
@@ -30,12 +32,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "synth": 1,
     "validate": 1,
 }
-# the synthesis stages hash only the spec fields they read (not scenarios or WBC settings)
-SYNTHESIS_STAGES = ("gait", "linearize", "floquet", "synth")
 
-
-def _hash_part(stage: str) -> bool:
-    return stage in SYNTHESIS_STAGES
 
 
 class ArtifactError(RuntimeError):
@@ -119,8 +116,9 @@ def write_artifact(
             h.attrs["schema_version"] = SCHEMA_VERSIONS[stage]
             h.attrs["robustgait_version"] = __version__
             h.attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-            h.attrs["spec_json"] = canonical_json(spec, _hash_part(stage))
-            h.attrs["spec_sha256"] = spec_sha256(spec, _hash_part(stage))
+            h.attrs["spec_json"] = canonical_json(spec)
+            h.attrs["spec_sha256"] = spec_sha256(spec)
+            h.attrs["stage_spec_sha256"] = spec_sha256(spec, stage)
             h.attrs["inputs_json"] = inputs_json
             _write_group(h, root)
         os.replace(tmp, path)
@@ -187,7 +185,7 @@ def read_artifact(path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC"
             f"{path}: schema version {a.get('schema_version')} but this robustgait reads "
             f"{SCHEMA_VERSIONS[stage]}; re-run `robustgait {stage} {spec_arg}`"
         )
-    if a.get("spec_sha256") != spec_sha256(spec, _hash_part(stage)):
+    if a.get("stage_spec_sha256") != spec_sha256(spec, stage):
         raise ArtifactError(
             f"{path}: made from a different spec (hash mismatch); re-run "
             f"`robustgait {stage} {spec_arg}` (or `robustgait run {spec_arg}`)"

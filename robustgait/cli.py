@@ -133,6 +133,85 @@ def run(
 
 
 @app.command()
+def validate(
+    spec: SpecArg,
+    scenario: Annotated[str, typer.Option("--scenario", help="a [scenarios.NAME] of the spec")],
+    plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
+    controller: Annotated[
+        str, typer.Option("--controller", help="normal, h2, hinf or all")
+    ] = "all",
+    sweep: Annotated[
+        str | None, typer.Option("--sweep", help="'peak': largest survivable push per axis")
+    ] = None,
+    trials: Annotated[
+        int | None, typer.Option("--trials", help="seeded trials per controller (random_force)")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="first seed of a trial batch")] = 0,
+    video: Annotated[
+        Path | None, typer.Option("--video", help="render an mp4 per controller (a1)")
+    ] = None,
+    viewer: Annotated[bool, typer.Option("--viewer", help="open MuJoCo's viewer (a1)")] = False,
+    set_: SetOpt = None,
+    out_dir: OutOpt = None,
+):
+    """Closed-loop validation: the robust law (eq. 22) against the normal MPC."""
+    from robustgait.errors import user_errors
+    from robustgait.pipeline import default_out_dir
+    from robustgait.plots.validation import validation_plots
+    from robustgait.stages.validate import run_validate
+
+    s = _load(spec, set_, [])
+    folder = out_dir or default_out_dir(s)
+    if plant not in ("srb", "a1"):
+        _fail(f"--plant {plant}: choose srb (template) or a1 (full-order MuJoCo)")
+    names = ("normal", "h2", "hinf") if controller == "all" else (controller,)
+    if any(n not in ("normal", "h2", "hinf") for n in names):
+        _fail(f"--controller {controller}: choose normal, h2, hinf or all")
+    if viewer:
+        from robustgait.sim.video import require_display
+
+        try:
+            require_display()
+        except user_errors() as exc:
+            _fail(str(exc))
+    try:
+        with _progress_bar() as bar:
+            task = bar.add_task("trials", total=None, visible=trials is not None)
+            path, root = run_validate(
+                s,
+                folder,
+                plant,
+                scenario,
+                names,
+                spec_arg=str(spec),
+                sweep=sweep,
+                trials=trials,
+                seed=seed,
+                video=video,
+                progress=_progress,
+                on_trial=lambda d, n: bar.update(task, completed=d, total=n),
+            )
+    except user_errors() as exc:
+        _fail(str(exc))
+    for png in validation_plots(path, root):
+        _progress(f"wrote {png}")
+    out.print(f"wrote {path}")
+
+
+def _progress_bar():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    return Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+    )
+
+
+@app.command()
 def inspect(
     file: Annotated[Path, typer.Argument(help="an artifact (.h5)")],
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,

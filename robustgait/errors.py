@@ -13,4 +13,12 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from robustgait.stages.linearize import LinearizeError
     from robustgait.stages.synth import SynthError
 
-    return (SpecError, ArtifactError, OrbitError, MPCError, LinearizeError, FloquetError, SynthError)
+    return (
+        SpecError,
+        ArtifactError,
+        OrbitError,
+        MPCError,
+        LinearizeError,
+        FloquetError,
+        SynthError,
+    )

@@ -56,6 +56,16 @@ class Robot(_Frozen):
         description="nominal foot (x, y) relative to the COM in body axes (m), legs FR, FL, RR, RL",
     )
     gravity_mps2: float = Field(9.81, gt=0, description="gravitational acceleration (m/s^2)")
+    hip_offsets_m: list[Vec3] = Field(
+        default=[
+            [0.19428, -0.04855, 0.01960],
+            [0.19428, 0.04545, 0.01960],
+            [-0.17173, -0.04855, 0.01960],
+            [-0.17173, 0.04545, 0.01960],
+        ],
+        description="hip (abduction joint) positions relative to the COM, body axes (m), "
+        "legs FR, FL, RR, RL; used for the foot-reach failure check",
+    )
 
     @field_validator("inertia_kgm2")
     @classmethod
@@ -160,6 +170,11 @@ class Synth(_Frozen):
     W_v: float | Vec12 = Field(
         2e-3, description="penalty on v in z = [C x; W_v v] (m/N), scalar or 12 diagonal entries"
     )
+    W_x: Vec12 = Field(
+        default=[0.0] * 12,
+        description="extra performance rows W_x x~ beside z = r (units m per state unit), "
+        "e.g. weights on roll/pitch; all zero reproduces the paper's z = r",
+    )
     w_scale_N: Vec3 = Field(default=[50.0, 50.0, 50.0], description="disturbance scaling (N)")
     solver: Literal["CLARABEL", "SCS"] = Field("CLARABEL", description="SDP solver for cvxpy")
 
@@ -168,6 +183,13 @@ class Synth(_Frozen):
     def _pos(cls, v: list[float]) -> list[float]:
         if min(v) <= 0:
             raise ValueError("all entries must be positive")
+        return v
+
+    @field_validator("W_x")
+    @classmethod
+    def _nonneg_x(cls, v: list[float]) -> list[float]:
+        if min(v) < 0:
+            raise ValueError("must be non-negative")
         return v
 
     @field_validator("W_v")
@@ -255,9 +277,6 @@ class WBC(_Frozen):
     kd: float = Field(40.0, ge=0, description="K_D of the output dynamics (1/s)")
     swing_apex_m: float = Field(0.08, gt=0, description="swing-foot apex height (m)")
     qp_solver: Literal["daqp", "piqp"] = Field("daqp", description="WBC QP backend")
-
-
-VALIDATION_FIELDS = ("scenarios", "failure", "validate", "wbc")
 
 
 class GaitSpec(_Frozen):
@@ -363,19 +382,29 @@ def load_spec(path: str | Path, overrides: list[str] | None = None) -> GaitSpec:
         raise SpecError(_format_error(err, str(p))) from None
 
 
-def canonical_json(spec: GaitSpec, synthesis_only: bool = False) -> str:
+# The spec sections each stage reads, itself and upstream: an artifact records the hash of
+# these only, so changing e.g. synth.W_v makes synth.h5 stale but not gait.h5, and adding a
+# scenario makes nothing stale.
+_GAIT_SECTIONS = ("name", "robot", "gait", "mpc", "plant", "orbit")
+STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
+    "gait": _GAIT_SECTIONS,
+    "linearize": (*_GAIT_SECTIONS, "linearize"),
+    "floquet": (*_GAIT_SECTIONS, "linearize", "floquet"),
+    "synth": (*_GAIT_SECTIONS, "linearize", "floquet", "synth"),
+}
+
+
+def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:
     """The resolved spec as canonical JSON: sorted keys, no whitespace.
 
-    With ``synthesis_only`` the validation tables (scenarios, failure criteria, validate and
-    WBC settings) are left out: the synthesis stages hash only what they read, so adding a
-    scenario does not make the gains stale.
+    With ``stage``, only the sections that stage depends on (:data:`STAGE_SECTIONS`; all of
+    them for stages not listed, such as validate).
     """
     data = spec.model_dump(mode="json", by_alias=True)
-    if synthesis_only:
-        for key in VALIDATION_FIELDS:
-            data.pop(key, None)
+    if stage in STAGE_SECTIONS:
+        data = {k: v for k, v in data.items() if k in STAGE_SECTIONS[stage]}
     return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 
-def spec_sha256(spec: GaitSpec, synthesis_only: bool = False) -> str:
-    return hashlib.sha256(canonical_json(spec, synthesis_only).encode()).hexdigest()
+def spec_sha256(spec: GaitSpec, stage: str | None = None) -> str:
+    return hashlib.sha256(canonical_json(spec, stage).encode()).hexdigest()

@@ -31,11 +31,13 @@ def pipeline(tmp_path_factory) -> Path:
 
 def _one_line_error(r, *needles: str) -> None:
     assert r.exit_code == 2, r.output
-    lines = [ln for ln in r.output.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1, r.output
-    assert lines[0].startswith("error: ")
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    # one error line, last; anything before it is indented progress output
+    assert len(errors) == 1 and lines[-1] == errors[0], r.output
+    assert all(ln.startswith("  ") for ln in lines[:-1]), r.output
     for n in needles:
-        assert n in lines[0], lines[0]
+        assert n in errors[0], errors[0]
 
 
 def _no_leftovers(folder: Path) -> None:

@@ -32,6 +32,18 @@ def W_v_matrix(spec: GaitSpec) -> np.ndarray:
     return np.diag(np.full(12, float(w)) if isinstance(w, int | float) else np.asarray(w))
 
 
+def performance_output(spec: GaitSpec, C_bar: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
+    """C of the performance output in Floquet coordinates: the paper's C_bar_k = C_k Lambda_k
+    (z = r), stacked with the optional rows W_x x~ = W_x Lambda_k x_bar (spec synth.W_x)."""
+    w = np.asarray(spec.synth.W_x, dtype=float)
+    rows = np.flatnonzero(w > 0)
+    if rows.size == 0:
+        return C_bar
+    P = C_bar.shape[0]
+    extra = np.stack([w[rows, None] * Lambda[k][rows] for k in range(P)])
+    return np.concatenate([C_bar, extra], axis=1)
+
+
 def closed_loop_product(A, B, K, Lambda_inv) -> np.ndarray:
     """prod_k (A_k + B_k K Λinv_k), the periodic closed loop with the robust term."""
     P = A.shape[0]
@@ -47,7 +59,8 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
-    vertices = [Vertex(B_bar[k], E_bar[k], C_bar[k]) for k in vidx]
+    C_perf = performance_output(spec, C_bar, fl["Lambda"])
+    vertices = [Vertex(B_bar[k], E_bar[k], C_perf[k]) for k in vidx]
     W_v = W_v_matrix(spec)
     w_scale = np.asarray(spec.synth.w_scale_N, dtype=float)
     root = Group()
@@ -64,8 +77,21 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
                 f"{norm} LMI solve ended '{res.status}', not optimal; scale the problem with "
                 "synth.W_v > 0 and synth.w_scale_N, or use more vertices"
             )
-        cert = certify(norm, A_bar, vertices, B_bar, E_bar, C_bar, A, B, Lambda_inv, res.K,
-                       res.mu, W_v, w_scale)
+        cert = certify(
+            norm,
+            A_bar,
+            vertices,
+            B_bar,
+            E_bar,
+            C_bar,
+            A,
+            B,
+            Lambda_inv,
+            res.K,
+            res.mu,
+            W_v,
+            w_scale,
+        )
         if not cert.holds:
             raise SynthError(
                 f"{norm} gain fails its certificate: a vertex norm^2 "
@@ -79,6 +105,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         g.data = {
             "K": res.K,
             "W_v": W_v,
+            "W_x": np.asarray(spec.synth.W_x, dtype=float),
             "w_scale": w_scale,
             "vertex_norm_sq": cert.vertex_norm_sq,
             "stagewise_norm_sq": cert.stagewise_norm_sq,
@@ -99,7 +126,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
             "certificate_holds": cert.holds,
             "warnings": "; ".join(cert.warnings),
             "norm_definition": "||T||^2 from w_hat (w = diag(w_scale) w_hat) to "
-            "z = [C_bar x_bar; W_v v], Floquet coordinates",
+            "z = [C_bar x_bar; W_x Lambda x_bar (rows with W_x > 0); W_v v], Floquet coordinates",
         }
         progress(
             f"{norm}: mu {res.mu:.4g}, ||K|| {g.attrs['K_norm']:.3g}, max vertex "

@@ -1,0 +1,462 @@
+"""Validation on the full-order A1 in MuJoCo: the layered controller of paper §V (Fig. 1, eq.
+31-33) with the robust law of eq. (22) against the normal MPC (paper §VI-B, Fig. 6-8, 11).
+
+One trial builds the scene of the scenario (flat ground or seeded blocks, optional payload),
+runs :class:`~robustgait.sim.layered.LayeredLoop` for the scenario's duration with the
+scenario's force on the COM, and stops at the first failure:
+
+* a robot geom other than a foot touches the ground (the paper's criterion: a knee-to-toe link
+  or the trunk; ``robustgait.sim.a1.ground_contacts``). On the block terrain a calf brushing
+  a block is counted (``calf_block_contact_steps``) but ends the trial only with
+  ``LayeredConfig.calf_on_block_fails``: with the knees pointing backward, a foot landing a
+  few centimetres past a block's edge lays its calf on the edge without any loss of balance;
+  a calf on the floor and the trunk, a hip or a thigh on anything still fail;
+* the spec's ``failure`` limits: roll or pitch beyond ``max_tilt_rad``, COM height outside
+  ``[com_height_min_m, com_height_max_m]``, a stance foot farther than ``max_leg_reach_m`` from
+  its hip (abduction joint);
+* the MPC QP fails (a failure with the solver's reason, never an exception) or the simulation
+  diverges (MuJoCo's bad-acceleration warning).
+
+The log is recorded at every MPC sample (160 Hz); forces and torques are means over the 6 or 7
+WBC steps the sample's f_des was held.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from robustgait.control.mpc import MPCError
+from robustgait.control.robust_law import RobustLaw
+from robustgait.sim.a1 import LEGS, Payload, load_model
+from robustgait.sim.disturbances import make_disturbance
+from robustgait.sim.layered import (
+    CONTACT_FORCE_MIN_N,
+    LayeredConfig,
+    LayeredLoop,
+    deadline_misses,
+)
+from robustgait.sim.terrain import BlockTerrain
+from robustgait.spec import GaitSpec, Scenario
+from robustgait.validation.metrics import recovery_time_s
+from robustgait.validation.trial import Outcome, TrialLog
+
+__all__ = ["A1TrialError", "build_scene", "force_transmission", "run_a1_trial"]
+
+PROGRESS_EVERY_S = 0.5  # progress callback period in simulated time
+
+
+class A1TrialError(ValueError):
+    """A trial request that cannot run (the message names the argument and the fix)."""
+
+
+def build_scene(scenario: Scenario) -> mujoco.MjModel:
+    """The MuJoCo scene of a scenario: flat or seeded block terrain, optional payload."""
+    terrain = (
+        BlockTerrain(
+            length_m=scenario.terrain_length_m,
+            block_height_m=scenario.terrain_block_height_m,
+            seed=scenario.seed,
+        )
+        if scenario.terrain
+        else None
+    )
+    payload = Payload(mass_kg=scenario.payload_kg) if scenario.payload_kg > 0 else None
+    return load_model(terrain=terrain, payload=payload)
+
+
+def _slope(desired: np.ndarray, realized: np.ndarray) -> float:
+    """Least-squares slope of realized on desired (with intercept); nan if desired is constant."""
+    d = desired - desired.mean()
+    den = float(d @ d)
+    if den <= 0.0 or d.size < 2:
+        return float("nan")
+    return float(d @ (realized - realized.mean())) / den
+
+
+def force_transmission(
+    f_des: np.ndarray, f_real: np.ndarray, stance: np.ndarray, M: int
+) -> dict[str, float]:
+    """How much of f_des reaches the ground (trap 20), per axis x, y, z.
+
+    ``raw``: slope of the realized stance forces regressed on the desired ones over the run.
+    ``detrended``: the same after subtracting each leg's mean per gait phase (k mod M), i.e.
+    the slope of the departures from the periodic pattern, the part a disturbance and the
+    robust term create (the raw slope is dominated by the gait's own force pattern).
+
+    Parameters
+    ----------
+    f_des, f_real : (n, 4, 3)
+        Desired and realized forces per MPC sample (N).
+    stance : (n, 4) bool
+        Scheduled stance legs.
+    M : int
+        Gait period (samples).
+    """
+    out: dict[str, float] = {}
+    n = f_des.shape[0]
+    phase = np.arange(n) % M
+    dd = np.zeros_like(f_des)
+    dr = np.zeros_like(f_real)
+    for p in range(M):
+        rows = phase == p
+        if rows.any():
+            dd[rows] = f_des[rows] - f_des[rows].mean(axis=0)
+            dr[rows] = f_real[rows] - f_real[rows].mean(axis=0)
+    for a, name in enumerate("xyz"):
+        out[f"raw_{name}"] = _slope(f_des[stance][:, a], f_real[stance][:, a])
+        out[f"detrended_{name}"] = _slope(dd[stance][:, a], dr[stance][:, a])
+    return out
+
+
+class _Recorder:
+    """Rows at every MPC sample; interval means of the 1 ms quantities."""
+
+    #: 1 ms quantities averaged over an MPC interval: name, shape (slices of one vector).
+    MEANS: tuple[tuple[str, tuple[int, ...]], ...] = (
+        ("f_real", (4, 3)),
+        ("f_wbc", (4, 3)),
+        ("tau", (12,)),
+        ("w", (3,)),
+        ("wbc_delta_norm", ()),
+    )
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[np.ndarray | float]] = {}
+        self._acc = np.zeros(40)
+        self._n = 0
+
+    def _add(self, key: str, value: np.ndarray | float) -> None:
+        self.rows.setdefault(key, []).append(value)
+
+    def close_interval(self) -> None:
+        if self._n == 0:
+            return
+        mean = self._acc / self._n
+        i = 0
+        for key, shape in self.MEANS:
+            size = int(np.prod(shape))
+            self._add(key, mean[i : i + size].reshape(shape) if shape else float(mean[i]))
+            i += size
+        self._acc[:] = 0.0
+        self._n = 0
+
+    def sample(self, loop: LayeredLoop, t_s: float) -> None:
+        """Instantaneous values at the MPC sample (kinematics current: after mj_step1)."""
+        self.close_interval()
+        d, meas = loop.data, loop.meas
+        self._add("t", t_s)
+        self._add("base_pos", d.qpos[0:3].copy())
+        self._add("base_quat", d.qpos[3:7].copy())
+        self._add("base_vel", d.qvel[0:3].copy())
+        self._add("base_omega", d.qvel[3:6].copy())
+        self._add("q_joint", d.qpos[7:19].copy())
+        self._add("com", meas.com(d))
+        self._add("x_srb", loop.x.copy())
+        self._add("z", loop.z.copy())
+        self._add("ref_xy", loop.reference_xy(t_s))
+        self._add("v", loop.v.copy())
+        self._add("f_des", loop.f_des.copy())
+        self._add("contact", loop.contact.copy())
+        self._add("mpc_margin", loop.mpc_margin_N)
+        self._add("mpc_constraint_active", loop.mpc_active)
+
+    def accumulate(self, loop: LayeredLoop) -> None:
+        """1 ms quantities after mj_step2: realized and WBC forces, torques, disturbance."""
+        out = loop.last_wbc
+        acc = self._acc
+        acc[0:12] += loop.f_real.ravel()
+        acc[12:24] += out.f.ravel()
+        acc[24:36] += out.tau
+        acc[36:39] += loop.w
+        if math.isfinite(out.delta_norm):
+            acc[39] += out.delta_norm
+        self._n += 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        self.close_interval()
+        n = min(len(v) for v in self.rows.values()) if self.rows else 0
+        return {k: np.asarray(v[:n]) for k, v in self.rows.items()}
+
+
+def _check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str:
+    """The first failure criterion that the current state violates, or ''."""
+    f = spec.failure
+    x = loop.x
+    if not np.all(np.isfinite(loop.data.qpos)):
+        return "simulation diverged (state not finite)"
+    tilt = max(abs(x[6]), abs(x[7]))
+    if tilt > f.max_tilt_rad:
+        return f"tilt {math.degrees(tilt):.0f} deg beyond the limit"
+    if not f.com_height_min_m <= x[2] <= f.com_height_max_m:
+        return f"COM height {x[2]:.3f} m outside the band"
+    reach = loop.meas.leg_reach(loop.data)
+    for leg in np.flatnonzero(stance):
+        if reach[leg] > f.max_leg_reach_m:
+            return f"foot {LEGS[leg]} {reach[leg]:.2f} m from its hip (reach)"
+    return ""
+
+
+def _nanmedian(a: np.ndarray) -> np.ndarray:
+    """Column medians ignoring NaN (failed probe solves); NaN for an all-NaN column."""
+    out = np.full(a.shape[1], np.nan)
+    for j in range(a.shape[1]):
+        col = a[:, j][np.isfinite(a[:, j])]
+        if col.size:
+            out[j] = float(np.median(col))
+    return out
+
+
+def _stats_ms(times_s: list[float]) -> dict[str, float]:
+    a = np.asarray(times_s) * 1e3
+    if a.size == 0:
+        return {"median": float("nan"), "p99": float("nan"), "max": float("nan")}
+    return {
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
+
+
+def run_a1_trial(
+    spec: GaitSpec,
+    scenario: Scenario,
+    law: RobustLaw,
+    *,
+    peak_N: float | None = None,
+    video: Path | None = None,
+    viewer: bool = False,
+    progress: Callable[[float], None] | None = None,
+    config: LayeredConfig | None = None,
+    duration_s: float | None = None,
+) -> TrialLog:
+    """One closed-loop run of the layered controller on the A1 with ``law`` (K = 0: normal).
+
+    Parameters
+    ----------
+    spec : GaitSpec
+        Gait, MPC (eq. 5), WBC (eq. 33) and validation settings.
+    scenario : Scenario
+        Disturbance, payload and terrain (``spec.scenario(name)``).
+    law : RobustLaw
+        The robust term of eq. (22), phase-locked to the gait clock.
+    peak_N : float, optional
+        Overrides the push peak or the random-force magnitude.
+    video : Path, optional
+        Write an mp4 (offscreen EGL rendering, 30 fps) of the run here.
+    viewer : bool
+        Show the run in MuJoCo's passive viewer (needs a display).
+    progress : callable, optional
+        Called with the completed fraction (0 to 1) every 0.5 s of simulated time.
+    config : LayeredConfig, optional
+        Design choices of the layered loop (defaults documented there).
+    duration_s : float, optional
+        Simulate this long instead of ``scenario.duration_s`` (tests, benchmarks).
+
+    Returns
+    -------
+    TrialLog
+        Series at 160 Hz and the outcome; see the module docstring.
+    """
+    if peak_N is not None and not (math.isfinite(peak_N) and peak_N >= 0):
+        raise A1TrialError(f"peak_N must be a finite force >= 0 N (got {peak_N})")
+    T = scenario.duration_s if duration_s is None else duration_s
+    if not (math.isfinite(T) and T > 0):
+        raise A1TrialError(f"duration_s must be > 0 s (got {T})")
+    recorder_video = None
+    if video is not None:
+        from robustgait.sim.video import VideoRecorder, check_video_writer
+
+        check_video_writer(Path(video))
+    view = None
+    if viewer:
+        from robustgait.sim.video import open_viewer
+
+        open_viewer_fn = open_viewer
+    model = build_scene(scenario)
+    loop = LayeredLoop(spec, law, model, make_disturbance(scenario, peak_N), config)
+    if video is not None:
+        recorder_video = VideoRecorder(model, Path(video))
+    if viewer:
+        view = open_viewer_fn(model, loop.data)
+    rec = _Recorder()
+    n_steps = int(round(T / loop.h))
+    outcome = Outcome(True)
+    next_progress = PROGRESS_EVERY_S
+    stumble_steps = 0
+    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    wall0 = time.perf_counter()
+    try:
+        for _ in range(n_steps):
+            try:
+                loop.tick_begin()
+            except MPCError as exc:
+                outcome = Outcome(False, loop.t_s, f"MPC QP failed: {exc}")
+                break
+            if loop.mpc_ran:
+                rec.sample(loop, loop.t_s)
+                reason = _check_failure(loop, spec, loop.contact)
+                if reason:
+                    outcome = Outcome(False, loop.t_s, reason)
+                    break
+            loop.tick_end()
+            rec.accumulate(loop)
+            g_robot, g_world, n_stumble = loop.meas.ground_touches(loop.data)
+            stumble_steps += n_stumble > 0
+            if g_robot >= 0:
+                outcome = Outcome(
+                    False,
+                    loop.t_s,
+                    f"{_geom_name(model, g_robot)} touched the {_geom_name(model, g_world)}",
+                )
+                break
+            if loop.data.warning[bad_qacc].number > 0:
+                outcome = Outcome(False, loop.t_s, "simulation diverged (bad acceleration)")
+                break
+            if recorder_video is not None:
+                recorder_video.maybe_frame(loop.data, loop.meas.trunk)
+            if view is not None:
+                if not view.is_running():
+                    break
+                view.pace(loop.data)
+            if progress is not None and loop.t_s >= next_progress:
+                progress(min(1.0, loop.t_s / T))
+                next_progress += PROGRESS_EVERY_S
+    finally:
+        wall = time.perf_counter() - wall0
+        if recorder_video is not None:
+            recorder_video.close()
+        if view is not None:
+            view.close()
+    if progress is not None:
+        progress(1.0)
+    log = _log(loop, spec, scenario, law, rec.arrays(), outcome, wall)
+    log.attrs["calf_block_contact_steps"] = stumble_steps
+    return log
+
+
+def _geom_name(model: mujoco.MjModel, g: int) -> str:
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+    return "ground" if name == "floor" else name
+
+
+def _log(
+    loop: LayeredLoop,
+    spec: GaitSpec,
+    scenario: Scenario,
+    law: RobustLaw,
+    data: dict[str, np.ndarray],
+    outcome: Outcome,
+    wall_s: float,
+) -> TrialLog:
+    t = data["t"]
+    n = t.size
+    M = loop.sched.M
+    ks = np.arange(n) % M
+    com = data["com"]
+    # Lateral error against the straight line of the start (+ the orbit's own y offset).
+    y_line = loop.ref0_xy[1] + law.Z_star[ks, 1]
+    y_err = com[:, 1] - y_line
+    sim_s = loop.t_s
+    f_des, f_real, f_wbc = data["f_des"], data["f_real"], data["f_wbc"]
+    stance = data["contact"].astype(bool)
+    contact_measured = f_real[:, :, 2] > CONTACT_FORCE_MIN_N
+    gap = (f_wbc - f_des)[stance]
+    trans = force_transmission(f_des, f_real, stance, M)
+    probes = np.asarray(loop.stats.probe_slopes).reshape(-1, 6)
+    probe = _nanmedian(probes)
+    mpc_ms, wbc_ms = _stats_ms(loop.stats.mpc_times_s), _stats_ms(loop.stats.wbc_times_s)
+    tick_ms = _stats_ms(loop.stats.tick_times_s)
+    end_push = scenario.end_s if scenario.kind == "push" else 0.0
+    log = TrialLog(controller=law.name)
+    log.data = {
+        **data,
+        "contact": stance,
+        "contact_measured": contact_measured,
+        "y_error": y_err,
+        "transmission_probe": probes,
+    }
+    log.units = {
+        "t": "s",
+        "base_pos": "m",
+        "base_vel": "m/s (world)",
+        "base_omega": "rad/s (body)",
+        "q_joint": "rad",
+        "com": "m",
+        "ref_xy": "m",
+        "v": "N",
+        "f_des": "N",
+        "f_real": "N",
+        "f_wbc": "N",
+        "tau": "N m",
+        "w": "N",
+        "y_error": "m",
+        "wbc_delta_norm": "m/s^2",
+        "mpc_margin": "N",
+    }
+    duration = float(t[-1] - t[0]) if n > 1 else 0.0
+    attrs: dict[str, object] = {
+        **outcome.attrs(),
+        "plant": "a1",
+        "scenario_kind": scenario.kind,
+        "push_start_s": scenario.start_s if scenario.kind == "push" else float("nan"),
+        "push_end_s": scenario.end_s if scenario.kind == "push" else float("nan"),
+        "payload_kg": scenario.payload_kg,
+        "terrain": scenario.terrain,
+        "simulated_s": sim_s,
+        "mean_forward_speed_mps": float((com[-1, 0] - com[0, 0]) / duration)
+        if duration > 0
+        else float("nan"),
+        "max_abs_y_m": float(np.max(np.abs(y_err))) if n else float("nan"),
+        "recovery_time_s": recovery_time_s(t, y_err, end_push, spec.validation.recovery_band_m)
+        if outcome.survived and n
+        else float("nan"),
+        "real_time_factor": sim_s / wall_s if wall_s > 0 else float("nan"),
+        "wall_time_s": wall_s,
+        "mpc_time_median_ms": mpc_ms["median"],
+        "mpc_time_p99_ms": mpc_ms["p99"],
+        "mpc_time_max_ms": mpc_ms["max"],
+        "mpc_calls": len(loop.stats.mpc_times_s),
+        "wbc_time_median_ms": wbc_ms["median"],
+        "wbc_time_p99_ms": wbc_ms["p99"],
+        "wbc_time_max_ms": wbc_ms["max"],
+        "tick_time_median_ms": tick_ms["median"],
+        "tick_time_p99_ms": tick_ms["p99"],
+        "tick_time_max_ms": tick_ms["max"],
+        "deadline_misses_1ms": deadline_misses(loop.stats.tick_times_s),
+        "wbc_steps": loop.wbc.n_steps,
+        "wbc_fallbacks": loop.wbc.n_failures,
+        "projections": loop.stats.projections,
+        "f_des_gap_rms_N": float(np.sqrt(np.mean(gap**2))) if gap.size else float("nan"),
+        "f_des_gap_rms_xyz_N": np.sqrt(np.mean(gap**2, axis=0)) if gap.size else np.full(3, np.nan),
+        "f_real_gap_rms_xyz_N": np.sqrt(np.mean((f_real - f_des)[stance] ** 2, axis=0))
+        if gap.size
+        else np.full(3, np.nan),
+        "force_transmission": np.array([trans["raw_x"], trans["raw_y"], trans["raw_z"]]),
+        "force_transmission_detrended": np.array(
+            [trans["detrended_x"], trans["detrended_y"], trans["detrended_z"]]
+        ),
+        "force_transmission_probe_fdes": probe[0:3],
+        "force_transmission_probe_plan": probe[3:6],
+        "force_transmission_definition": "raw: slope of realized on desired stance forces "
+        "(x, y, z) over the run; detrended: the same after removing each gait phase's mean; "
+        "probe_fdes: median change of the WBC's forces per N of f_des change with the other "
+        "targets fixed (re-solved QP, trap 20); probe_plan: the same with the base target "
+        "re-planned from the changed f_des",
+        "contact_mismatch_fraction": float(np.mean(contact_measured != stance)) if n else 0.0,
+        "feedback": spec.validation.feedback,
+        "position_feedback": law.position_feedback,
+        "reanchor_xy": spec.validation.reanchor_xy,
+        "base_target": loop.config.base_target,
+        "max_abs_v_N": float(np.abs(data["v"]).max()) if n else 0.0,
+        "mpc_constraint_active_fraction": float(np.mean(data["mpc_constraint_active"]))
+        if n
+        else 0.0,
+    }
+    log.attrs = attrs
+    return log
