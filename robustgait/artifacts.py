@@ -34,7 +34,6 @@ SCHEMA_VERSIONS: dict[str, int] = {
 }
 
 
-
 class ArtifactError(RuntimeError):
     """A missing, unreadable or stale artifact; the message names the command to re-run."""
 
@@ -108,6 +107,8 @@ def write_artifact(
         sort_keys=True,
         separators=(",", ":"),
     )
+    for stale in path.parent.glob(f".{path.name}.*.tmp"):  # left by a killed earlier write
+        stale.unlink(missing_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:

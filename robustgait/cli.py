@@ -167,11 +167,11 @@ def validate(
     names = ("normal", "h2", "hinf") if controller == "all" else (controller,)
     if any(n not in ("normal", "h2", "hinf") for n in names):
         _fail(f"--controller {controller}: choose normal, h2, hinf or all")
-    if viewer:
-        from robustgait.sim.video import require_display
+    if video is not None:
+        from robustgait.sim.video import check_video_writer
 
         try:
-            require_display()
+            check_video_writer(video)
         except user_errors() as exc:
             _fail(str(exc))
     try:
@@ -188,6 +188,7 @@ def validate(
                 trials=trials,
                 seed=seed,
                 video=video,
+                viewer=viewer,
                 progress=_progress,
                 on_trial=lambda d, n: bar.update(task, completed=d, total=n),
             )

@@ -5,20 +5,38 @@ from __future__ import annotations
 
 def user_errors() -> tuple[type[BaseException], ...]:
     """Every error class whose message names the cause and the fix."""
+    from pydantic import ValidationError
+
     from robustgait.analysis.floquet import FloquetError
     from robustgait.analysis.orbit import OrbitError
     from robustgait.artifacts import ArtifactError
     from robustgait.control.mpc import MPCError
+    from robustgait.control.wbc import WBCConfigError
+    from robustgait.sim.a1 import ModelConfigError
+    from robustgait.sim.layered import LayeredConfigError
+    from robustgait.sim.terrain import TerrainConfigError
+    from robustgait.sim.video import VideoError, ViewerError
     from robustgait.spec import SpecError
     from robustgait.stages.linearize import LinearizeError
     from robustgait.stages.synth import SynthError
+    from robustgait.stages.validate import ValidateError
+    from robustgait.validation.a1 import A1TrialError
 
     return (
         SpecError,
+        ValidationError,
         ArtifactError,
         OrbitError,
         MPCError,
         LinearizeError,
         FloquetError,
         SynthError,
+        ValidateError,
+        ModelConfigError,
+        TerrainConfigError,
+        WBCConfigError,
+        LayeredConfigError,
+        VideoError,
+        ViewerError,
+        A1TrialError,
     )

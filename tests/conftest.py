@@ -36,3 +36,16 @@ def exact_lin(loop, orbit):
     from robustgait.analysis.jacobians import exact_linearization
 
     return exact_linearization(loop, orbit.Z, [s.qp for s in orbit.solutions])
+
+
+@pytest.fixture(scope="session")
+def pipeline(tmp_path_factory) -> Path:
+    """Every synthesis artifact of the default gait, made once by `robustgait run`."""
+    from typer.testing import CliRunner
+
+    from robustgait.cli import app
+
+    out = tmp_path_factory.mktemp("art")
+    r = CliRunner().invoke(app, ["run", str(DEFAULT_SPEC), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -19,6 +20,7 @@ from robustgait.sim.a1 import (
     load_model,
 )
 from robustgait.sim.terrain import BlockTerrain, TerrainConfigError, generate_blocks
+from robustgait.spec import load_spec
 
 # Facts §3/§9: MEN's total mass, measured with MuJoCo 4.0.1.
 FACTS_MASS_KG = 12.453
@@ -227,3 +229,42 @@ def test_bad_input_raises_value_error(make, field: str) -> None:
         make()
     assert isinstance(info.value, ModelConfigError | TerrainConfigError)
     assert "\n" not in str(info.value)  # one line: field and fix
+
+
+# ----------------------------------------------------------------------- SRB spec vs MJCF
+GAIT_SPECS = sorted((Path(__file__).resolve().parents[1] / "gaits").glob("*.toml"))
+RTOL_SPEC_MASS = 1e-3  # the specs write the mass with 5 significant digits
+RTOL_SPEC_INERTIA_DIAG = 0.01  # specs write facts §9's 5-digit values; the pose is the same
+ATOL_SPEC_INERTIA_OFFDIAG = 1e-4  # kg m^2: products of inertia printed to 1e-6 .. 1e-5
+ATOL_SPEC_OFFSET_M = 1e-3  # foot and hip offsets printed to 0.01 mm; 1 mm is far below a step
+# The specs take the keyframe's COM z (facts §9), whose feet hover 1.36 mm above the floor
+# (facts §8); standing on the floor the COM is that much lower, and the foot sinks < 1 mm.
+ATOL_SPEC_COM_HEIGHT_M = 2.5e-3
+
+
+@pytest.mark.parametrize("path", GAIT_SPECS, ids=[p.stem for p in GAIT_SPECS])
+def test_gait_spec_srb_parameters_match_the_mjcf(
+    path: Path, model: mujoco.MjModel, home: mujoco.MjData
+) -> None:
+    """The template of every gait spec (mass, composite inertia about the COM in the standing
+    pose, nominal foot offsets, COM height) is the MuJoCo robot's, so K and the orbit
+    synthesized on the template apply to the full-order validation."""
+    robot = load_spec(path).robot
+    assert robot.mass_kg == pytest.approx(float(model.body_mass.sum()), rel=RTOL_SPEC_MASS)
+    com, inertia = _composite_inertia(model, home)
+    spec_inertia = np.asarray(robot.inertia_kgm2)
+    np.testing.assert_allclose(np.diag(spec_inertia), np.diag(inertia), rtol=RTOL_SPEC_INERTIA_DIAG)
+    off = ~np.eye(3, dtype=bool)
+    np.testing.assert_allclose(spec_inertia[off], inertia[off], atol=ATOL_SPEC_INERTIA_OFFDIAG)
+    R = home.xmat[model.body("trunk").id].reshape(3, 3)
+    feet = np.array([home.site(f"{leg}_foot").xpos for leg in LEGS])
+    np.testing.assert_allclose(
+        np.asarray(robot.foot_offsets_m), ((feet - com) @ R)[:, 0:2], atol=ATOL_SPEC_OFFSET_M
+    )
+    if hasattr(robot, "hip_offsets_m"):
+        hips = np.array([home.body(f"{leg}_hip").xpos for leg in LEGS])
+        np.testing.assert_allclose(
+            np.asarray(robot.hip_offsets_m), (hips - com) @ R, atol=ATOL_SPEC_OFFSET_M
+        )
+    foot_bottom = feet[:, 2].min() - model.geom("FR_foot").size[0]
+    assert robot.com_height_m == pytest.approx(com[2] - foot_bottom, abs=ATOL_SPEC_COM_HEIGHT_M)

@@ -21,14 +21,6 @@ def invoke(*args: str):
     return runner.invoke(app, list(args))
 
 
-@pytest.fixture(scope="module")
-def pipeline(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("art")
-    r = invoke("run", SPEC, "--out", str(out))
-    assert r.exit_code == 0, r.output
-    return out
-
-
 def _one_line_error(r, *needles: str) -> None:
     assert r.exit_code == 2, r.output
     lines = [ln for ln in r.output.splitlines() if ln.strip()]

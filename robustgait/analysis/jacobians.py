@@ -58,25 +58,31 @@ def complex_step_jacobian(f, x0: np.ndarray, h: float = CS_STEP) -> np.ndarray:
 def step_jacobians(
     loop: TemplateLoop, k: int, z: np.ndarray, qp: QPResult
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(dF/dz, dF/dv, dF/dw) of the augmented closed loop at sample k (exact method)."""
+    """(dF/dz, dF/dv, dF/dw) of the augmented closed loop at sample k (exact method).
+
+    The QP does not depend on v or w (v is added to its first input), so their columns only
+    differentiate the plant step; the z columns go through the QP's KKT system.
+    """
     zero_v, zero_w = np.zeros(NU), np.zeros(NW)
     A = complex_step_jacobian(lambda zc: loop.step_at_active_set(k, zc, zero_v, zero_w, qp), z)
-    B = complex_step_jacobian(lambda vc: loop.step_at_active_set(k, z, vc, zero_w, qp), zero_v)
-    E = complex_step_jacobian(lambda wc: loop.step_at_active_set(k, z, zero_v, wc, qp), zero_w)
+    data = loop.mpc.build(k, z[:NX], z[NX:].reshape(2, 2))
+    u0 = loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
+    mask = loop.stance_mask(k)
+    B = complex_step_jacobian(lambda vc: loop.advance(k, z, u0 + mask * vc, zero_w), zero_v)
+    E = complex_step_jacobian(lambda wc: loop.advance(k, z, u0, wc), zero_w)
     return A, B, E
 
 
 def foothold_lift(loop: TemplateLoop, x0: np.ndarray) -> np.ndarray:
     """d z_0 / d x_0 (16 x 12) when the footholds at k = 0 are chosen from x_0 (touchdown)."""
+
     def lift(xc: np.ndarray) -> np.ndarray:
         return np.concatenate([xc, loop.footholds(0, xc).reshape(-1)])
 
     return complex_step_jacobian(lift, x0)
 
 
-def exact_linearization(
-    loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]
-) -> Linearization:
+def exact_linearization(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> Linearization:
     """Exact Jacobians along the orbit Z (M+1, 16) with the QP results of each sample."""
     M = loop.M
     A = np.zeros((M, Z.shape[1], Z.shape[1]))

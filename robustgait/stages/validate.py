@@ -65,6 +65,7 @@ def run_validate(
     trials: int | None = None,
     seed: int = 0,
     video: Path | None = None,
+    viewer: bool = False,
     progress: Callable[[str], None] = lambda _m: None,
     on_trial: Callable[[int, int], None] = lambda _d, _n: None,
 ) -> tuple[Path, Group]:
@@ -80,6 +81,8 @@ def run_validate(
         )
     if trials and scenario.kind != "random_force":
         raise SpecError(f"--trials needs a random_force scenario; '{scenario_name}' is not one")
+    if plant == "srb" and (video is not None or viewer):
+        raise ValidateError("--video and --viewer render the MuJoCo robot: use --plant a1")
     if plant == "a1" and (sweep or trials):
         raise ValidateError("sweeps and trial batches run on the template: use --plant srb")
     laws, arts = load_laws(spec, out_dir, controllers, spec_arg)
@@ -102,7 +105,7 @@ def run_validate(
             from robustgait.validation.a1 import run_a1_trial
 
             vid = None if video is None else video.with_name(f"{video.stem}-{name}{video.suffix}")
-            log = run_a1_trial(spec, scenario, law, video=vid)
+            log = run_a1_trial(spec, scenario, law, video=vid, viewer=viewer)
         a = log.attrs
         progress(
             f"  survived {a['survived']}"

@@ -250,7 +250,8 @@ def run_a1_trial(
     video : Path, optional
         Write an mp4 (offscreen EGL rendering, 30 fps) of the run here.
     viewer : bool
-        Show the run in MuJoCo's passive viewer (needs a display).
+        Show the run in MuJoCo's passive viewer, paced to real time (needs a display; a
+        one-line :class:`~robustgait.sim.video.ViewerError` otherwise).
     progress : callable, optional
         Called with the completed fraction (0 to 1) every 0.5 s of simulated time.
     config : LayeredConfig, optional
@@ -261,7 +262,19 @@ def run_a1_trial(
     Returns
     -------
     TrialLog
-        Series at 160 Hz and the outcome; see the module docstring.
+        ``data``, one row per MPC sample (160 Hz; 1 ms quantities are means over the
+        sample's 6 or 7 WBC steps): ``t`` (s); ``base_pos``, ``base_quat`` (trunk free
+        joint), ``base_vel`` (world), ``base_omega`` (body); ``com``; ``q_joint`` (12);
+        ``x_srb`` (the MPC state x~), ``z`` (x~ and the stance footholds, relative to the
+        reference), ``ref_xy``; ``v`` (robust term), ``f_des`` (4, 3), ``f_real`` (4, 3,
+        MuJoCo contact forces on the feet), ``f_wbc`` (4, 3, the WBC QP's forces), ``tau``
+        (12), ``w`` (3); ``contact`` (scheduled) and ``contact_measured`` (4,);
+        ``mpc_margin``, ``mpc_constraint_active``, ``wbc_delta_norm``, ``y_error``;
+        ``transmission_probe`` (n_probe, 6). ``attrs``: the outcome (``survived``,
+        ``failure_time_s``, ``failure_reason``), ``mean_forward_speed_mps``, ``max_abs_y_m``,
+        timing (``mpc_time_*_ms``, ``wbc_time_*_ms``, ``tick_time_*_ms``: median, p99,
+        max; ``deadline_misses_1ms``; ``real_time_factor``), ``wbc_fallbacks``,
+        ``force_transmission*`` (slopes, trap 20), ``f_des_gap_rms_N`` and more.
     """
     if peak_N is not None and not (math.isfinite(peak_N) and peak_N >= 0):
         raise A1TrialError(f"peak_N must be a finite force >= 0 N (got {peak_N})")

@@ -1,0 +1,586 @@
+"""The layered controller of paper §V (Fig. 1) on the full-order A1 in MuJoCo.
+
+High level, every MPC sample (dt = 6.25 ms, 160 Hz): the SRB state is measured from MuJoCo
+(:mod:`robustgait.sim.measure`), the MPC of eq. (5) computes the ground-reaction forces, and
+the robust law of eq. (22) adds ``v = K Lambda_k^{-1}(z - z*_k)`` (``RobustLaw``; K = 0 is the
+normal MPC), either as a cost offset inside the MPC QP or added and projected on the friction
+cone (``spec.validation.feedback``). The result, f_des, is held for the next 6 or 7 WBC steps.
+
+Low level, every 1 ms: the QP whole-body controller of eq. (33) tracks f_des, a base target
+and the swing-foot Bézier curves (:func:`robustgait.control.swing.swing_curve`) from the
+lift-off position to the Raibert foothold, re-planned from the current state every MPC sample.
+
+Phase locking (DESIGN trap 17): the contact schedule and the robust law are indexed by the MPC
+sample k (the gait clock), never by the 1 ms step, so contact switches land on MPC updates. The
+sample k is taken at the first 1 ms step at or after ``k dt``.
+
+Coordinates (same as :mod:`robustgait.sim.template`, so K and the orbit apply): the MPC state is
+``x~ = (r - r_ref, rdot, alpha, omega_body)`` with r the whole-robot COM and
+``r_ref = r_0 + (v t, 0)`` horizontal, moving at the commanded speed; with
+``spec.validation.reanchor_xy`` the reference is re-anchored at every touchdown so that the
+horizontal error equals the orbit's (trap 18). The augmented state of the robust law is
+``z = (x~, p_front, p_rear)`` with the measured stance-foot (x, y) relative to r_ref.
+
+Timing of MuJoCo calls (DESIGN trap 14): ``mj_step1`` (kinematics of the current state),
+measurement, MPC, WBC, ``ctrl`` and ``xfrc_applied``, ``mj_step2``; contact forces are read
+after ``mj_step2``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from robustgait.control.mpc import ConvexMPC
+from robustgait.control.robust_law import RobustLaw
+from robustgait.control.wbc import (
+    WBCParams,
+    WBCStatus,
+    WBCTargets,
+    WholeBodyController,
+    matrix_from_rpy,
+)
+from robustgait.model.schedule import TrotSchedule, raibert_foothold
+from robustgait.model.srb import SRBParams, cross3, euler_rates
+from robustgait.sim.disturbances import Disturbance, NoForce
+from robustgait.sim.measure import SRBMeasure
+from robustgait.spec import GaitSpec
+
+__all__ = [
+    "BASE_TARGETS",
+    "BaseTarget",
+    "LayeredConfig",
+    "LayeredConfigError",
+    "LayeredLoop",
+    "LoopStats",
+    "deadline_misses",
+    "swing_point",
+    "wbc_params_from_spec",
+]
+
+BaseTarget = Literal["mpc_prediction", "orbit", "reference"]
+BASE_TARGETS: tuple[str, ...] = ("mpc_prediction", "orbit", "reference")
+
+STEP_TIME_EPS_S = 1e-9  # k dt is compared with i h in floating point; far below h = 1 ms
+DEADLINE_S = 1e-3  # one WBC period: a tick whose control computation is longer misses it
+CONTACT_FORCE_MIN_N = 5.0  # a foot carries load (measured contact) above this normal force
+
+
+class LayeredConfigError(ValueError):
+    """A bad setting of the layered loop (the message names the field and the fix)."""
+
+
+@dataclass(frozen=True)
+class LayeredConfig:
+    """Design choices of the layered loop that are not in the paper (the same for every
+    controller of a comparison).
+
+    Attributes
+    ----------
+    base_target : {"mpc_prediction", "orbit", "reference"}
+        What the WBC's base outputs (COM position, trunk orientation; eq. 32) track.
+        ``mpc_prediction``: the MPC's own one-sample prediction from the measured state under
+        f_des (position, velocity and acceleration of eq. 26 integrated over the sample), so
+        the base task asks for the accelerations the MPC planned and does not fight it (trap
+        16). ``orbit``: the periodic orbit z*_k of the template, phase-locked. ``reference``:
+        the heuristic of the paper's text, (r_0 + v t, 0, z_0) and zero angles.
+    ground_height_m : float
+        Height the swing planner assumes for every touchdown (blind: the planner does not
+        see the blocks of the rough terrain).
+    touchdown_depth_m : float
+        The swing curve ends this far below the foot-on-ground height, so a foot arriving on
+        time presses into the ground instead of hovering.
+    transmission_probe_every : int
+        Every this many WBC steps, the WBC QP is re-solved with f_des perturbed along x, y and
+        z (trap 20) to measure how much of a change of f_des reaches the feet
+        (:meth:`LayeredLoop._probe`); 0 disables.
+    transmission_probe_N : float
+        Size of that perturbation (N); small, so the active set of the QP stays the same.
+    law_start_s, law_ramp_s : float
+        The robust term is off before ``law_start_s`` and ramps linearly to its full value over
+        ``law_ramp_s``. The robot starts at rest, far from the orbit (speed 0 against 0.5 m/s,
+        footholds not the orbit's), where the linear gain of eq. (22) does not apply (trap 21);
+        by 1 s the normal MPC has brought it onto the gait. Pushes start at 5 s.
+    calf_on_block_fails : bool
+        Whether a calf touching a terrain block ends a trial (see
+        :meth:`robustgait.sim.measure.SRBMeasure.ground_touches`); by default such stumbles
+        are counted, and only a calf on the floor, or the trunk, a hip or a thigh on anything,
+        is a failure.
+    """
+
+    base_target: BaseTarget = "mpc_prediction"
+    ground_height_m: float = 0.0
+    touchdown_depth_m: float = 0.0
+    transmission_probe_every: int = 100
+    transmission_probe_N: float = 1.0
+    calf_on_block_fails: bool = False
+    law_start_s: float = 1.0
+    law_ramp_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.base_target not in BASE_TARGETS:
+            raise LayeredConfigError(
+                f"base_target must be one of {', '.join(BASE_TARGETS)} (got {self.base_target!r})"
+            )
+        if not self.touchdown_depth_m >= 0:
+            raise LayeredConfigError(
+                f"touchdown_depth_m must be >= 0 (got {self.touchdown_depth_m}); e.g. 0.0"
+            )
+        if not (self.law_start_s >= 0 and self.law_ramp_s >= 0):
+            raise LayeredConfigError(
+                f"law_start_s and law_ramp_s must be >= 0 (got {self.law_start_s}, "
+                f"{self.law_ramp_s}); 0 applies the robust term from the start"
+            )
+        if self.transmission_probe_every < 0:
+            raise LayeredConfigError(
+                "transmission_probe_every must be >= 0 (got "
+                f"{self.transmission_probe_every}); 0 disables the probe"
+            )
+        if not self.transmission_probe_N > 0:
+            raise LayeredConfigError(
+                f"transmission_probe_N must be > 0 (got {self.transmission_probe_N}); e.g. 1.0"
+            )
+
+
+@dataclass
+class LoopStats:
+    """Counters and per-call wall times of a run (seconds)."""
+
+    mpc_times_s: list[float] = field(default_factory=list)
+    wbc_times_s: list[float] = field(default_factory=list)
+    tick_times_s: list[float] = field(default_factory=list)
+    projections: int = 0
+    probe_slopes: list[np.ndarray] = field(default_factory=list)  # (6,) per probe
+
+
+@dataclass
+class _SwingLeg:
+    """A swing in progress: lift-off position, gait-clock times, planned touchdown."""
+
+    p0: np.ndarray
+    t_lo_s: float
+    t_td_s: float
+    p1: np.ndarray
+
+
+@dataclass
+class _BasePlan:
+    """Base target over one MPC interval as a quadratic in tau = t - t0_s.
+
+    ``P0 + tau P1 + tau^2 P2`` stacks (18,) = COM position, velocity, acceleration (world),
+    trunk roll-pitch-yaw, angular velocity and acceleration (world axes).
+    """
+
+    t0_s: float
+    P0: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+
+
+def _plan(
+    t0_s: float,
+    r0: np.ndarray,
+    rd0: np.ndarray,
+    acc: np.ndarray,
+    alpha0: np.ndarray,
+    alpha_d: np.ndarray,
+    alpha_dd: np.ndarray,
+    om_w: np.ndarray,
+    om_dot_w: np.ndarray,
+) -> _BasePlan:
+    z = np.zeros(3)
+    P0 = np.concatenate([r0, rd0, acc, alpha0, om_w, om_dot_w])
+    P1 = np.concatenate([rd0, acc, z, alpha_d, om_dot_w, z])
+    P2 = np.concatenate([0.5 * acc, z, z, 0.5 * alpha_dd, z, z])
+    return _BasePlan(t0_s, P0, P1, P2)
+
+
+def swing_point(
+    p0: np.ndarray, p1: np.ndarray, apex_m: float, s: float, T_s: float, out: np.ndarray
+) -> None:
+    """:func:`robustgait.control.swing.swing_curve` in closed form, written into ``out``.
+
+    ``out`` (3, 3) receives position, velocity and acceleration. The quintic Bézier with
+    control points (a, a, a, b, b, b) is ``a + (b - a)(10 s^3 - 15 s^4 + 6 s^5)``; this is the
+    same curve (checked by a test) at a fraction of the cost of the general Bézier evaluation,
+    which matters at 1 kHz for two legs.
+    """
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    s2 = s * s
+    b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+    db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T_s
+    ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T_s * T_s)
+    for i in range(2):
+        d = p1[i] - p0[i]
+        out[0, i] = p0[i] + d * b
+        out[1, i] = d * db
+        out[2, i] = d * ddb
+    apex = max(p0[2], p1[2]) + apex_m
+    if s <= 0.5:
+        u, a, c, k = 2.0 * s, p0[2], apex, 2.0
+    else:
+        u, a, c, k = 2.0 * s - 1.0, apex, p1[2], 2.0
+    u2 = u * u
+    d = c - a
+    out[0, 2] = a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
+    out[1, 2] = d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s
+    out[2, 2] = d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)
+
+
+def wbc_params_from_spec(spec: GaitSpec) -> WBCParams:
+    """WBC weights of eq. (33) from ``spec.wbc``; friction and force bound from ``spec.mpc``
+    so both layers use the same cone."""
+    w = spec.wbc
+    return WBCParams(
+        gamma_tau=w.gamma_tau,
+        gamma_f=w.gamma_f,
+        gamma_delta=w.gamma_delta,
+        kp=w.kp,
+        kd=w.kd,
+        mu=spec.mpc.friction_mu,
+        f_max_N=spec.mpc.f_max_N,
+        base_output="com",
+    )
+
+
+class LayeredLoop:
+    """MPC (+ robust law) at the gait clock, WBC at 1 kHz, on one MuJoCo scene.
+
+    Parameters
+    ----------
+    spec : GaitSpec
+        Gait, MPC, WBC and validation settings.
+    law : RobustLaw
+        The robust term of eq. (22); :meth:`RobustLaw.zero` gives the normal MPC.
+    model : mujoco.MjModel
+        A scene from :func:`robustgait.sim.a1.load_model` (1 ms time step).
+    disturbance : callable, optional
+        ``force(t_s) -> (3,)`` N on the whole-robot COM, world axes.
+    config : LayeredConfig, optional
+        Design choices beyond the paper.
+
+    The robot starts at rest in the standing keyframe, lowered until the lowest foot touches
+    the ground, and trots from t = 0 (MPC sample 0 is the touchdown of FR and RL).
+    """
+
+    def __init__(
+        self,
+        spec: GaitSpec,
+        law: RobustLaw,
+        model: mujoco.MjModel,
+        disturbance: Disturbance | None = None,
+        config: LayeredConfig | None = None,
+    ) -> None:
+        self.spec = spec
+        self.law = law
+        self.model = model
+        self.config = LayeredConfig() if config is None else config
+        self.disturbance = NoForce() if disturbance is None else disturbance
+        self.params = SRBParams.from_spec(spec)
+        self.sched = TrotSchedule.from_spec(spec)
+        if law.M != self.sched.M:
+            raise LayeredConfigError(
+                f"the law's orbit has period {law.M} but gait.period_samples is {self.sched.M}; "
+                "rebuild the laws from this spec's artifacts"
+            )
+        if law.n not in (12, 16):
+            raise LayeredConfigError(
+                f"the law acts on a state of dimension {law.n}; expected 12 (x~) or 16 "
+                "(x~ and the two stance footholds)"
+            )
+        self.mpc = ConvexMPC(self.params, self.sched, spec)
+        wparams = wbc_params_from_spec(spec)
+        self.wbc = WholeBodyController(model, wparams, backend=spec.wbc.qp_solver)
+        self.probe = (
+            WholeBodyController(model, wparams, backend=spec.wbc.qp_solver)
+            if self.config.transmission_probe_every > 0
+            else None
+        )
+        self.meas = SRBMeasure(model, blocks_fail=self.config.calf_on_block_fails)
+        self.h = float(model.opt.timestep)
+        self.dt = self.sched.dt_s
+        if self.h > self.dt:
+            raise LayeredConfigError(
+                f"the simulation step {self.h} s is longer than the MPC sample {self.dt} s; "
+                "use the 1 ms model of robustgait.sim.a1"
+            )
+        self.apex_m = spec.wbc.swing_apex_m
+        self.feedback = spec.validation.feedback
+        self.reanchor = spec.validation.reanchor_xy
+        self.stats = LoopStats()
+
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+        mujoco.mj_forward(model, data)
+        lowest = float(np.min(data.site_xpos[self.meas.foot_sites, 2])) - self.meas.foot_radius_m
+        data.qpos[2] -= lowest - self.config.ground_height_m
+        mujoco.mj_forward(model, data)
+        self.data = data
+        self.ref0_xy = self.meas.com(data)[0:2].copy()
+        self.ref_xy = self.ref0_xy.copy()  # reference position at t_ref_s
+        self.t_ref_s = 0.0
+        self.step_index = 0
+        self.k = 0  # next MPC sample to run
+        self.contact = np.zeros(4, dtype=bool)
+        self.swing: dict[int, _SwingLeg] = {}
+        self.f_des = np.zeros((4, 3))
+        self.v = np.zeros(12)
+        self.x = np.zeros(12)
+        self.z = np.zeros(16)
+        self.base_plan: _BasePlan | None = None
+        self.mpc_margin_N = float("nan")
+        self.mpc_active = False
+        self._plan_inputs: tuple = (0, 0.0, np.zeros(12), np.zeros(3), np.zeros((4, 3)))
+        self.last_wbc = None
+        self.f_real = np.zeros((4, 3))
+        self.w = np.zeros(3)
+        self._mpc_ran = False
+        self._c0 = 0.0
+        zeros3 = np.zeros(3)
+        self._tg = WBCTargets(np.zeros(4, bool), np.zeros((4, 3)), zeros3, zeros3)
+        self._tg_probe = WBCTargets(np.zeros(4, bool), np.zeros((4, 3)), zeros3, zeros3)
+        self._pva = np.zeros((3, 3))
+
+    # ------------------------------------------------------------------ clock and reference
+    @property
+    def t_s(self) -> float:
+        """Simulated time of the current step (s)."""
+        return self.step_index * self.h
+
+    def reference_xy(self, t_s: float) -> np.ndarray:
+        """Horizontal reference r_ref(t) = anchor + (v (t - t_anchor), 0)."""
+        out = self.ref_xy.copy()
+        out[0] += self.sched.speed_mps * (t_s - self.t_ref_s)
+        return out
+
+    def law_weight(self, t_s: float) -> float:
+        """Weight in [0, 1] of the robust term at time t (start-up ramp of the config)."""
+        c = self.config
+        if t_s < c.law_start_s:
+            return 0.0
+        if c.law_ramp_s <= 0.0:
+            return 1.0
+        return min(1.0, (t_s - c.law_start_s) / c.law_ramp_s)
+
+    # ------------------------------------------------------------------ high level
+    def _mpc_update(self, k: int, t_s: float) -> None:
+        """Measure, run the MPC and the robust law, plan swings and the base target."""
+        t0 = time.perf_counter()
+        meas, data, sched = self.meas, self.data, self.sched
+        contact = sched.contact(k)
+        if self.reanchor and sched.is_touchdown(k):
+            com = meas.com(data)
+            self.ref_xy = com[0:2] - self.law.Z_star[k % self.law.M, 0:2]
+            self.t_ref_s = t_s
+        ref = self.reference_xy(t_s)
+        x = meas.srb_state(data, ref)
+        legs = sched.stance_legs(k)
+        stance_xy = meas.footholds_xy(data, legs, ref)
+        z = np.concatenate([x, stance_xy.reshape(-1)])
+        v = self.law(k, z[: self.law.n]) * self.law_weight(t_s)
+        if self.feedback == "qp_offset":
+            sol = self.mpc.solve(k, x, stance_xy, v_offset=v)
+            u = sol.u0
+        else:
+            sol = self.mpc.solve(k, x, stance_xy)
+            u, changed = self.mpc.project(sol.u0 + v, contact)
+            self.stats.projections += int(changed)
+        f_des = u.reshape(4, 3)
+        self.mpc_margin_N = sol.margin_N
+        # an inequality of the first input (8 cone rows, 6 bounds) is active (trap 7)
+        self.mpc_active = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
+        # Swing legs: lift-off (stance -> swing) starts a curve from the current foot position.
+        feet = meas.feet(data)
+        T_sw = sched.half * self.dt
+        for leg in range(4):
+            if not contact[leg] and leg not in self.swing:
+                t_lo = k * self.dt
+                self.swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
+            elif contact[leg]:
+                self.swing.pop(leg, None)
+        # Re-plan the touchdown point from the current state (Raibert, at the predicted COM).
+        r_abs = x[0:3].copy()
+        r_abs[0:2] += ref
+        p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
+        for leg, sw in self.swing.items():
+            lead = max(0.0, sw.t_td_s - t_s)
+            r_td = r_abs[0:2] + x[3:5] * lead
+            xy = raibert_foothold(self.params, sched, leg, r_td, x[3:5], x[8])
+            sw.p1 = np.array([xy[0], xy[1], p_z])
+        self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
+        self._plan_inputs = (k, t_s, x, r_abs, feet)
+        self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z
+        self.stats.mpc_times_s.append(time.perf_counter() - t0)
+
+    def _base_plan(
+        self,
+        k: int,
+        t_s: float,
+        x: np.ndarray,
+        r_abs: np.ndarray,
+        f_des: np.ndarray,
+        feet: np.ndarray,
+        contact: np.ndarray,
+    ) -> _BasePlan:
+        """The base target of ``config.base_target`` over the coming MPC interval."""
+        target = self.config.base_target
+        dt = self.dt
+        if target == "mpc_prediction":
+            # The SRB dynamics (eq. 1) under f_des from the measured state: what the MPC's
+            # model predicts for the sample, to second order in time.
+            p = self.params
+            R = matrix_from_rpy(x[6:9])
+            acc = f_des.sum(axis=0) / p.mass_kg
+            acc[2] -= p.gravity_mps2
+            tau = np.zeros(3)
+            for leg in np.flatnonzero(contact):
+                arm = feet[leg] - r_abs
+                arm[2] = self.config.ground_height_m - r_abs[2]  # eq. (25): foot on the ground
+                tau += cross3(arm, f_des[leg])
+            om = x[9:12]
+            om_dot = p.inertia_inv @ (R.T @ tau - cross3(om, p.inertia @ om))
+            a_d = euler_rates(x[6:9], om)
+            a_dd = (euler_rates(x[6:9] + a_d * dt, om + om_dot * dt) - a_d) / dt
+            return _plan(t_s, r_abs, x[3:6], acc, x[6:9], a_d, a_dd, R @ om, R @ om_dot)
+        if target == "orbit":
+            M = self.law.M
+            zs, zn = self.law.Z_star[k % M], self.law.Z_star[k % M + 1]
+            r0 = zs[0:3].copy()
+            r0[0:2] += self.reference_xy(t_s)
+            acc = (zn[3:6] - zs[3:6]) / dt
+            om_w = matrix_from_rpy(zs[6:9]) @ zs[9:12]
+            om_dot_w = (matrix_from_rpy(zn[6:9]) @ zn[9:12] - om_w) / dt
+            a_d = (zn[6:9] - zs[6:9]) / dt
+            return _plan(t_s, r0, zs[3:6], acc, zs[6:9], a_d, np.zeros(3), om_w, om_dot_w)
+        ref = self.reference_xy(t_s)
+        r0 = np.array([ref[0], ref[1], self.params.com_height_m])
+        rd0 = np.array([self.sched.speed_mps, 0.0, 0.0])
+        z = np.zeros(3)
+        return _plan(t_s, r0, rd0, z, z, z, z, z, z)
+
+    # ------------------------------------------------------------------ low level
+    def _targets(
+        self, t_s: float, plan: _BasePlan, f_des: np.ndarray, tg: WBCTargets
+    ) -> WBCTargets:
+        """WBC targets at time t, written into the preallocated record ``tg``.
+
+        WBCTargets is frozen (its fields cannot be rebound) but holds numpy arrays; updating
+        them in place saves validating a new record at every 1 ms step.
+        """
+        tau = t_s - plan.t0_s
+        b = plan.P0 + tau * (plan.P1 + tau * plan.P2)
+        np.copyto(tg.stance, self.contact)
+        np.copyto(tg.f_des, f_des)
+        tg.base_pos[:] = b[0:3]
+        tg.base_vel[:] = b[3:6]
+        tg.base_acc[:] = b[6:9]
+        tg.base_rpy[:] = b[9:12]
+        tg.base_omega[:] = b[12:15]
+        tg.base_omega_dot[:] = b[15:18]
+        pva = self._pva
+        for leg, sw in self.swing.items():
+            T = sw.t_td_s - sw.t_lo_s
+            swing_point(sw.p0, sw.p1, self.apex_m, (t_s - sw.t_lo_s) / T, T, pva)
+            tg.swing_pos[leg] = pva[0]
+            tg.swing_vel[leg] = pva[1]
+            tg.swing_acc[leg] = pva[2]
+        return tg
+
+    def _probe(self, t_s: float, f_wbc: np.ndarray) -> None:
+        """How much of a change of f_des reaches the WBC's forces, per axis (trap 20).
+
+        The WBC QP is re-solved (on a second controller, so the first one's warm start and
+        counters are untouched) with the stance legs' f_des moved by ``transmission_probe_N``
+        along x, y, z. ``f_des only``: every other target unchanged (trap 20's measurement).
+        ``plan``: the base target re-planned from the changed f_des as well, i.e. the change
+        of the MPC's output passed through the whole low level (differs from ``f_des only``
+        for ``base_target = "mpc_prediction"`` only). Slopes are means over stance legs.
+        """
+        assert self.probe is not None and self.base_plan is not None
+        st = self.contact
+        if not st.any():
+            return
+        d = self.config.transmission_probe_N
+        slopes = np.full(6, np.nan)
+        k, t0, x, r_abs, feet = self._plan_inputs
+        for axis in range(3):
+            f_des = self.f_des.copy()
+            f_des[st, axis] += d
+            plans = (self.base_plan, self._base_plan(k, t0, x, r_abs, f_des, feet, st))
+            for j, plan in enumerate(plans):
+                if j == 1 and self.config.base_target != "mpc_prediction":
+                    slopes[3 + axis] = slopes[axis]
+                    continue
+                tg = self._targets(t_s, plan, f_des, self._tg_probe)
+                out = self.probe.step(self.data, tg)
+                if out.status == WBCStatus.SOLVED:
+                    slopes[3 * j + axis] = float(np.mean(out.f[st, axis] - f_wbc[st, axis])) / d
+        self.stats.probe_slopes.append(slopes)
+
+    def _disturb(self, t_s: float) -> None:
+        """Disturbance force as a pure force at the whole-robot COM, via ``xfrc_applied``.
+
+        MuJoCo applies ``xfrc_applied`` at the body's own COM (the trunk's ``xipos``); the
+        couple ``(r_com - xipos) x f`` moves its line of action through the robot's COM.
+        """
+        w = np.asarray(self.disturbance(t_s), dtype=float)
+        self.w = w
+        tr = self.meas.trunk
+        xf = self.data.xfrc_applied[tr]
+        xf[0:3] = w
+        if w.any():
+            xf[3:6] = cross3(self.data.subtree_com[tr] - self.data.xipos[tr], w)
+        else:
+            xf[3:6] = 0.0
+
+    def tick_begin(self) -> None:
+        """First half of a 1 ms step: ``mj_step1``, then the MPC update if a sample is due.
+
+        Raises :class:`~robustgait.control.mpc.MPCError` when the MPC QP fails.
+        """
+        mujoco.mj_step1(self.model, self.data)
+        self._c0 = time.perf_counter()
+        self._mpc_ran = False
+        if self.t_s + STEP_TIME_EPS_S >= self.k * self.dt:
+            self._mpc_update(self.k, self.t_s)
+            self.k += 1
+            self._mpc_ran = True
+
+    def tick_end(self) -> None:
+        """Second half: WBC (eq. 33), torques and disturbance, ``mj_step2``, contact forces."""
+        data = self.data
+        t_s = self.t_s
+        assert self.base_plan is not None
+        targets = self._targets(t_s, self.base_plan, self.f_des, self._tg)
+        out = self.wbc.step(data, targets)
+        data.ctrl[:] = out.tau
+        self._disturb(t_s)
+        c1 = time.perf_counter()
+        self.stats.wbc_times_s.append(out.build_time_s + out.solve_time_s)
+        self.stats.tick_times_s.append(c1 - self._c0)
+        every = self.config.transmission_probe_every
+        if every and self.step_index % every == every - 1:
+            self._probe(t_s, out.f)
+        self.last_wbc = out
+        mujoco.mj_step2(self.model, data)
+        self.meas.foot_forces(data, self.f_real)
+        self.step_index += 1
+
+    def tick(self) -> None:
+        """One 1 ms step (:meth:`tick_begin` then :meth:`tick_end`)."""
+        self.tick_begin()
+        self.tick_end()
+
+    @property
+    def mpc_ran(self) -> bool:
+        """Whether the last :meth:`tick` ran an MPC update (a new gait sample)."""
+        return self._mpc_ran
+
+
+def deadline_misses(tick_times_s: list[float]) -> int:
+    """Ticks whose control computation (MPC if due, targets, WBC) exceeded 1 ms."""
+    return int(np.sum(np.asarray(tick_times_s) > DEADLINE_S))

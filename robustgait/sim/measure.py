@@ -1,0 +1,179 @@
+"""What the layered controller measures on the full-order A1: the SRB state and the footholds.
+
+The MPC (eq. 5) and the robust law (eq. 22) act on the single-rigid-body state of the
+template (eq. 1, 25), so the full-order robot has to be read in the same coordinates:
+
+* ``r``: the whole-robot COM (the trunk's subtree COM, payload included), world axes;
+* ``rdot``: its velocity, ``J_com qdot`` from ``mj_jacSubtreeCom``;
+* ``alpha``: roll, pitch, yaw (Z-Y-X, eq. 23) of the trunk frame;
+* ``omega``: the trunk's angular velocity in body axes (``qvel[3:6]`` of the free joint);
+* footholds: the (x, y) of the foot-sphere centres, which lie straight above the contact
+  point of a sphere on flat ground.
+
+The state handed to the MPC is ``x~ = (r - r_ref, rdot, alpha, omega)`` with only the
+horizontal components of ``r_ref`` subtracted (the template's convention, the reference moves
+with the commanded speed and ``z`` stays absolute).
+
+All readers expect current kinematics: call them after ``mj_step1`` (or ``mj_forward``),
+before ``mj_step2`` (DESIGN trap 14). Contact forces are the exception: read them after
+``mj_step2``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from robustgait.sim.a1 import LEGS
+
+__all__ = ["SRBMeasure", "rpy_of_matrix"]
+
+
+def rpy_of_matrix(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (Z-Y-X, eq. 23) of R = R_z(yaw) R_y(pitch) R_x(roll)."""
+    return np.array(
+        [
+            math.atan2(R[2, 1], R[2, 2]),
+            math.asin(max(-1.0, min(1.0, -R[2, 0]))),
+            math.atan2(R[1, 0], R[0, 0]),
+        ]
+    )
+
+
+class SRBMeasure:
+    """Reads the template's quantities from a MuJoCo scene of :func:`robustgait.sim.a1.a1_mjcf`.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The A1 scene (flat or block terrain, with or without payload).
+    blocks_fail : bool
+        Whether a calf touching a terrain block counts as a failure in :meth:`ground_touches`.
+
+    Attributes
+    ----------
+    trunk : int
+        Body id of the trunk (root of the robot's subtree).
+    foot_sites, foot_geoms, calf_bodies, hip_bodies : list of int
+        Ids per leg in ``LEGS`` order.
+    mass_kg : float
+        Whole-robot mass (payload included).
+    """
+
+    def __init__(self, model: mujoco.MjModel, blocks_fail: bool = True) -> None:
+        self.model = model
+        obj = mujoco.mjtObj
+        self.trunk = mujoco.mj_name2id(model, obj.mjOBJ_BODY, "trunk")
+        self.foot_sites = [mujoco.mj_name2id(model, obj.mjOBJ_SITE, f"{leg}_foot") for leg in LEGS]
+        self.foot_geoms = [mujoco.mj_name2id(model, obj.mjOBJ_GEOM, f"{leg}_foot") for leg in LEGS]
+        self.calf_bodies = [mujoco.mj_name2id(model, obj.mjOBJ_BODY, f"{leg}_calf") for leg in LEGS]
+        self.hip_bodies = [mujoco.mj_name2id(model, obj.mjOBJ_BODY, f"{leg}_hip") for leg in LEGS]
+        self.mass_kg = float(model.body_subtreemass[self.trunk])
+        self.foot_radius_m = float(model.geom_size[self.foot_geoms[0], 0])
+        # geom id -> leg index for the feet, -1 otherwise; robot geoms are those not on body 0
+        self._foot_of_geom = np.full(model.ngeom, -1, dtype=int)
+        for k, g in enumerate(self.foot_geoms):
+            self._foot_of_geom[g] = k
+        self._robot_geom = model.geom_bodyid != 0
+        names = [mujoco.mj_id2name(model, obj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
+        self._block_geom = np.array([n.startswith("block_") for n in names], dtype=bool)
+        self._calf_geom = np.array([n.endswith("_calf") for n in names], dtype=bool)
+        self.blocks_fail = blocks_fail
+        self._jac_com = np.zeros((3, model.nv))
+        self._wrench = np.zeros(6)
+
+    # ------------------------------------------------------------------ state
+    def com(self, data: mujoco.MjData) -> np.ndarray:
+        """Whole-robot COM r (world, m)."""
+        return data.subtree_com[self.trunk].copy()
+
+    def com_velocity(self, data: mujoco.MjData) -> np.ndarray:
+        """Whole-robot COM velocity rdot = J_com qdot (world, m/s)."""
+        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, self.trunk)
+        return self._jac_com @ data.qvel
+
+    def rpy(self, data: mujoco.MjData) -> np.ndarray:
+        """Trunk roll, pitch, yaw (Z-Y-X), rad."""
+        return rpy_of_matrix(data.xmat[self.trunk].reshape(3, 3))
+
+    def srb_state(self, data: mujoco.MjData, ref_xy: np.ndarray) -> np.ndarray:
+        """The MPC state x~ (12,) = (r - r_ref, rdot, alpha, omega_body), eq. (25).
+
+        ``ref_xy`` (2,) is the horizontal reference position r_ref; z stays absolute.
+        """
+        x = np.empty(12)
+        x[0:3] = data.subtree_com[self.trunk]
+        x[0:2] -= ref_xy
+        x[3:6] = self.com_velocity(data)
+        x[6:9] = self.rpy(data)
+        x[9:12] = data.qvel[3:6]  # free joint: angular velocity in the body frame
+        return x
+
+    def feet(self, data: mujoco.MjData) -> np.ndarray:
+        """Foot-sphere centres (4, 3), world, m."""
+        return data.site_xpos[self.foot_sites].copy()
+
+    def footholds_xy(
+        self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
+    ) -> np.ndarray:
+        """(x, y) of the two given legs' feet relative to r_ref, shape (2, 2), front leg first."""
+        ids = [self.foot_sites[legs[0]], self.foot_sites[legs[1]]]
+        return data.site_xpos[ids, 0:2] - ref_xy
+
+    def leg_reach(self, data: mujoco.MjData) -> np.ndarray:
+        """Distance (4,) from each hip (abduction joint) to its foot-sphere centre, m."""
+        d = data.site_xpos[self.foot_sites] - data.xpos[self.hip_bodies]
+        return np.sqrt((d * d).sum(axis=1))
+
+    # ------------------------------------------------------------------ contacts
+    def foot_forces(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
+        """Ground-reaction forces on the four feet (4, 3), world axes, written into ``out``.
+
+        The same sum as :func:`robustgait.sim.a1.foot_forces_world`, with the geom lookups
+        precomputed. Read after ``mj_step2`` (trap 14).
+        """
+        out[:] = 0.0
+        con = data.contact
+        wrench = self._wrench
+        for i in range(data.ncon):
+            g1, g2 = int(con.geom1[i]), int(con.geom2[i])
+            k1, k2 = self._foot_of_geom[g1], self._foot_of_geom[g2]
+            if k1 < 0 and k2 < 0:
+                continue
+            mujoco.mj_contactForce(self.model, data, i, wrench)
+            f_world = con.frame[i].reshape(3, 3).T @ wrench[:3]
+            # The contact force acts on geom2 as given and on geom1 with the opposite sign.
+            if k2 >= 0 and not self._robot_geom[g1]:
+                out[k2] += f_world
+            elif k1 >= 0 and not self._robot_geom[g2]:
+                out[k1] -= f_world
+        return out
+
+    def ground_touches(self, data: mujoco.MjData) -> tuple[int, int, int]:
+        """Non-foot robot geoms touching the world, split as the validation counts them.
+
+        Returns ``(fail_robot_geom, fail_world_geom, stumbles)``: the first contact of a robot
+        geom other than a foot with the world that counts as a failure (-1, -1 if none), and
+        the number of contacts of a calf with a terrain block. Those stumbles (a swinging calf
+        brushing a block's edge; the knees point backward, so a foot landing within a few
+        centimetres past an edge lays its calf on the edge) count as failures only when
+        ``blocks_fail`` was set on construction. The paper's criterion (§VI-B: a knee-to-toe
+        link or the trunk on the ground) was stated for flat ground.
+        """
+        con = data.contact
+        robot, foot = self._robot_geom, self._foot_of_geom
+        stumbles = 0
+        for i in range(data.ncon):
+            g1, g2 = int(con.geom1[i]), int(con.geom2[i])
+            if robot[g1] == robot[g2]:
+                continue
+            g_robot, g_world = (g1, g2) if robot[g1] else (g2, g1)
+            if foot[g_robot] >= 0:
+                continue
+            if self._calf_geom[g_robot] and self._block_geom[g_world] and not self.blocks_fail:
+                stumbles += 1
+                continue
+            return g_robot, g_world, stumbles
+        return -1, -1, stumbles

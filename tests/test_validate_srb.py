@@ -1,0 +1,182 @@
+"""Validation on the template (issue 3): the law, the cone, the orbit, campaigns, bad input."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from robustgait.cli import app
+from robustgait.control.robust_law import RobustLaw
+from robustgait.spec import GaitSpec
+from robustgait.validation.laws import load_laws
+from robustgait.validation.metrics import recovery_time_s, wilson_interval
+from robustgait.validation.srb import run_srb_trial
+from tests.conftest import DEFAULT_SPEC
+
+ATOL_ORBIT = 1e-8  # undisturbed run from the orbit: Newton residual 1e-14 grows at most ~1/rho
+CONE_TOL_N = 1e-7  # daqp's primal feasibility tolerance on forces of ~60 N
+
+
+def _spec(**scenarios) -> GaitSpec:
+    from robustgait.spec import load_spec
+
+    base = load_spec(DEFAULT_SPEC)
+    return base.model_copy(update={"scenarios": {**base.scenarios, **scenarios}})
+
+
+def test_zero_gain_law_is_exactly_the_normal_mpc(spec, orbit, loop, pipeline):
+    laws, arts = load_laws(spec, pipeline, ("normal", "h2"))
+    sc = spec.scenario("push_moderate").model_copy(update={"duration_s": 6.0})
+    h2 = laws["h2"]
+    zero = RobustLaw(np.zeros_like(h2.K), h2.Lambda_inv, h2.Z_star, h2.contact, True, "zeroK")
+    a = run_srb_trial(spec, sc, laws["normal"], arts["gait"]["z_aug"][0], loop=loop)
+    b = run_srb_trial(spec, sc, zero, arts["gait"]["z_aug"][0], loop=loop)
+    np.testing.assert_array_equal(a.data["z_aug"], b.data["z_aug"])
+    np.testing.assert_array_equal(a.data["u"], b.data["u"])
+
+
+def test_undisturbed_run_stays_on_the_orbit(spec, orbit, loop):
+    law = RobustLaw.zero(orbit.Z, loop.sched.contact_table())
+    sc = spec.scenario("flat").model_copy(update={"duration_s": 3.0})
+    log = run_srb_trial(spec, sc, law, orbit.Z[0], loop=loop)
+    ks = np.arange(log.data["z_aug"].shape[0]) % loop.M
+    assert log.survived
+    assert np.abs(log.data["z_aug"] - orbit.Z[ks]).max() < ATOL_ORBIT
+
+
+@pytest.mark.parametrize("feedback", ["qp_offset", "project"])
+def test_applied_forces_stay_in_the_cone_and_bounds(orbit, loop, feedback):
+    """Trap 7: a large robust term must not push any applied force out of the cone."""
+    spec = _spec().model_copy(
+        update={"validate_": _spec().validation.model_copy(update={"feedback": feedback})}
+    )
+    rng = np.random.default_rng(0)
+    n = orbit.Z.shape[1]
+    law = RobustLaw(
+        K=rng.standard_normal((12, n)) * 400.0,
+        Lambda_inv=np.repeat(np.eye(n)[None], loop.M + 1, axis=0),
+        Z_star=orbit.Z,
+        contact=loop.sched.contact_table(),
+        name="big",
+    )
+    sc = spec.scenario("push_moderate").model_copy(update={"duration_s": 6.0})
+    log = run_srb_trial(spec, sc, law, orbit.Z[0], loop=loop)
+    f = log.data["u"].reshape(-1, 4, 3)
+    c = loop.mpc.mu_c
+    assert np.all(f[~log.data["contact"]] == 0.0)
+    assert np.all(np.abs(f[..., 0:2]) <= c * f[..., 2:3] + CONE_TOL_N)
+    assert np.all((f[..., 2] >= -CONE_TOL_N) & (f[..., 2] <= loop.mpc.f_max + CONE_TOL_N))
+    assert log.attrs["constraint_active_samples"] > 0  # the test exercised the constraints
+
+
+def test_seeded_random_force_trial_is_deterministic(spec, orbit, loop):
+    law = RobustLaw.zero(orbit.Z, loop.sched.contact_table())
+    sc = spec.scenario("random_force").model_copy(update={"duration_s": 2.0, "seed": 7})
+    a = run_srb_trial(spec, sc, law, orbit.Z[0], loop=loop)
+    b = run_srb_trial(spec, sc, law, orbit.Z[0], loop=loop)
+    np.testing.assert_array_equal(a.data["w"], b.data["w"])
+    np.testing.assert_array_equal(a.data["z_aug"], b.data["z_aug"])
+    assert np.abs(a.data["w"]).max() > 1.0
+    assert np.linalg.norm(a.data["w"], axis=1).max() <= sc.max_N + 1e-9
+
+
+def test_metrics():
+    t = np.arange(0, 10, 0.5)
+    err = np.where((t > 5) & (t < 7.5), 0.2, 0.01)
+    assert recovery_time_s(t, err, 6.0, 0.05) == pytest.approx(1.5)
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
+
+
+def test_validate_cli_writes_groups_and_plots(pipeline):
+    r = CliRunner().invoke(
+        app,
+        [
+            "validate",
+            str(DEFAULT_SPEC),
+            "--out",
+            str(pipeline),
+            "--scenario",
+            "push_moderate",
+            "--set",
+            "scenarios.push_moderate.duration_s=7.5",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    path = pipeline / "validate" / "srb-push_moderate.h5"
+    with h5py.File(path) as h:
+        assert set(h) == {"normal", "h2", "hinf"}
+        for g in h.values():
+            for name in ("t", "x", "u", "u_mpc", "w", "contact"):
+                assert name in g
+            for a in (
+                "survived",
+                "failure_time_s",
+                "failure_reason",
+                "max_abs_y_m",
+                "recovery_time_s",
+                "constraint_active_fraction",
+            ):
+                assert a in g.attrs
+    assert (pipeline / "validate" / "srb-push_moderate-com.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--scenario", "nope"], "unknown scenario"),
+        (["--scenario", "push", "--set", "scenarios.push.duraton_s=3"], "unknown field"),
+        (["--scenario", "push", "--set", "scenarios.push.duration_s=-1"], "duration_s"),
+        (["--scenario", "push", "--set", "scenarios.push.start_s=8"], "ends"),
+        (["--scenario", "random_force", "--trials", "0"], "at least one trial"),
+        (["--scenario", "push", "--controller", "lqr"], "--controller"),
+    ],
+)
+def test_bad_scenarios_are_one_line_errors(tmp_path, args, needle):
+    r = CliRunner().invoke(app, ["validate", str(DEFAULT_SPEC), "--out", str(tmp_path), *args])
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.output
+
+
+def test_interrupted_trial_batch_keeps_the_last_complete_write(pipeline):
+    """Kill a batch after its first write: the artifact on disk is whole and says so."""
+    path = pipeline / "validate" / "srb-random_force-trials.h5"
+    path.unlink(missing_ok=True)
+    exe = [
+        sys.executable,
+        "-m",
+        "robustgait",
+        "validate",
+        str(DEFAULT_SPEC),
+        "--out",
+        str(pipeline),
+        "--scenario",
+        "random_force",
+        "--trials",
+        "40",
+        "--set",
+        "scenarios.random_force.duration_s=3",
+    ]
+    proc = subprocess.Popen(
+        exe, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.time() + 120  # a first round of 3 trials takes a few seconds
+    while not path.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert path.exists()
+    with h5py.File(path) as h:
+        assert not h.attrs["complete"]
+        n = h["normal"].attrs["trials"]
+        assert 1 <= n < 40
+        assert h["h2"]["survived"].shape[0] == h["h2"].attrs["trials"]
