@@ -80,8 +80,10 @@ def bench_pipeline() -> None:
 
 
 if __name__ == "__main__":
-    print(f"python {sys.version.split()[0]}, cores {os.cpu_count()}, "
-          f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}")
+    print(
+        f"python {sys.version.split()[0]}, cores {os.cpu_count()}, "
+        f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}"
+    )
     bench_mpc()
     bench_pipeline()
     wbc = ROOT / "bench" / "bench_wbc.py"

@@ -43,7 +43,9 @@ def run_stage(
     """Run one stage: check its inputs, compute, write the artifact and its plots."""
     mod = STAGES[stage]
     inputs = [artifact_path(out_dir, u) for u in mod.UPSTREAM]
-    upstream = {u: read_artifact(p, u, spec, spec_arg) for u, p in zip(mod.UPSTREAM, inputs)}
+    upstream = {
+        u: read_artifact(p, u, spec, spec_arg) for u, p in zip(mod.UPSTREAM, inputs, strict=True)
+    }
     t0 = time.perf_counter()
     group = mod.run(spec, upstream, progress)
     group.attrs["wall_time_s"] = time.perf_counter() - t0

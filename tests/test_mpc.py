@@ -36,8 +36,7 @@ def test_swing_legs_carry_no_force_and_cone_holds(orbit, loop):
 
 def test_assumption2_margin_is_positive(orbit):
     assert orbit.constraint_margin_N > 1.0
-    assert all(not s.qp.active_rows.any() and not s.qp.active_bounds.any()
-               for s in orbit.solutions)
+    assert all(not s.qp.active_rows.any() and not s.qp.active_bounds.any() for s in orbit.solutions)
 
 
 def test_eq29_gain_matches_finite_differences_of_the_qp(loop, orbit):
@@ -50,7 +49,7 @@ def test_eq29_gain_matches_finite_differences_of_the_qp(loop, orbit):
         data = mpc.build(k, x0, st)
         qSu = mpc.q_bar[:, None] * data.Su
 
-        def u0(x, data=data, qSu=qSu):
+        def u0(x, data=data, qSu=qSu, k=k):
             # only the linear term moves with x when the foot vectors are frozen
             g = qSu.T @ (mpc.Sx @ x + mpc.Sd - mpc.x_des) - mpc._r_bar[k] * mpc._u_des
             res = solver.solve(data.H, g, mpc.lb, mpc.ub, mpc.G, mpc.h)
@@ -58,9 +57,7 @@ def test_eq29_gain_matches_finite_differences_of_the_qp(loop, orbit):
             return mpc.first_input(data, res.x)
 
         h = 1e-5
-        fd = np.stack(
-            [(u0(x0 + h * e) - u0(x0 - h * e)) / (2 * h) for e in np.eye(NX)], axis=1
-        )
+        fd = np.stack([(u0(x0 + h * e) - u0(x0 - h * e)) / (2 * h) for e in np.eye(NX)], axis=1)
         K29 = paper_mpc_gain(mpc, k, x0, st)
         assert np.linalg.norm(K29 - fd) / np.linalg.norm(fd) < RTOL_EQ29
 

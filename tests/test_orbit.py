@@ -29,8 +29,9 @@ def test_orbit_follows_the_speed_command(orbit, loop):
 def _period_map_fd(loop, x0, h=1e-6):
     cols = []
     for e in np.eye(NX):
-        cols.append((period_map(loop, x0 + h * e)[0][-1] - period_map(loop, x0 - h * e)[0][-1])
-                    / (2 * h))
+        cols.append(
+            (period_map(loop, x0 + h * e)[0][-1] - period_map(loop, x0 - h * e)[0][-1]) / (2 * h)
+        )
     return np.stack(cols, axis=1)
 
 

@@ -58,7 +58,7 @@ def test_state_matrix_of_eq25_and_the_term_it_drops(spec):
         return srb_rhs(p, x, f.sum(0), f.sum(0), np.cross(feet, f).sum(0))
 
     J = _fd(rhs_x, _state())
-    Ac = (A_op(1.0) - np.eye(12))
+    Ac = A_op(1.0) - np.eye(12)
     np.testing.assert_allclose(J[0:3], Ac[0:3], atol=1e-9)
     np.testing.assert_allclose(J[6:9, 9:12], np.eye(3), atol=1e-9)
     # torque depends on r through r_j = p_j - r: a non-zero block absent from eq. (25)

@@ -86,9 +86,7 @@ def period_map_jacobian(loop: TemplateLoop, Z: np.ndarray, sols: list[MPCSolutio
     return product(A) @ foothold_lift(loop, Z[0, :NX])
 
 
-def find_orbit(
-    loop: TemplateLoop, progress: Callable[[str], None] | None = None
-) -> Orbit:
+def find_orbit(loop: TemplateLoop, progress: Callable[[str], None] | None = None) -> Orbit:
     """Simulate to the periodic orbit, refine by Newton shooting, check Assumption 2."""
     o = loop.spec.orbit
     say = progress or (lambda _msg: None)

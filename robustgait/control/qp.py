@@ -84,9 +84,7 @@ def _solve_piqp(H, g, lb, ub, G, h):
     s = piqp.DenseSolver()
     s.settings.eps_abs = 1e-10
     s.settings.eps_rel = 1e-10
-    s.setup(
-        np.asfortranarray(H), g, None, None, np.asfortranarray(G), None, h, lb, ub
-    )
+    s.setup(np.asfortranarray(H), g, None, None, np.asfortranarray(G), None, h, lb, ub)
     st = s.solve()
     ok = st == piqp.PIQP_SOLVED
     res = s.result

@@ -76,9 +76,7 @@ def raibert_foothold(
     return r_xy + d + 0.5 * sched.stance_time_s * v_xy + sched.raibert_gain_s * (v_xy - v_des)
 
 
-def reference_horizon(
-    params: SRBParams, sched: TrotSchedule, n: int
-) -> np.ndarray:
+def reference_horizon(params: SRBParams, sched: TrotSchedule, n: int) -> np.ndarray:
     """Desired states x_des at the n samples after the current one, in coordinates that move
     with the reference (the reference COM is at the origin now): r_des = (v t, 0, z0),
     rdot_des = (v, 0, 0), alpha_des = omega_des = 0."""

@@ -98,9 +98,7 @@ def euler_rates(alpha: np.ndarray, omega: np.ndarray) -> np.ndarray:
     cf, sf = np.cos(alpha[0]), np.sin(alpha[0])
     ct, tt = np.cos(alpha[1]), np.tan(alpha[1])
     wx, wy, wz = omega[0], omega[1], omega[2]
-    return np.array(
-        [wx + sf * tt * wy + cf * tt * wz, cf * wy - sf * wz, (sf * wy + cf * wz) / ct]
-    )
+    return np.array([wx + sf * tt * wy + cf * tt * wz, cf * wy - sf * wz, (sf * wy + cf * wz) / ct])
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -74,8 +74,9 @@ class TemplateLoop:
 
     def advance(self, k: int, z: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Plant step, shift with the reference, and foothold choice at touchdown."""
-        x = srb_step(self.params, z[:NX], u, w, self.feet_world(k, z), self.sched.dt_s,
-                     self.substeps)
+        x = srb_step(
+            self.params, z[:NX], u, w, self.feet_world(k, z), self.sched.dt_s, self.substeps
+        )
         shift = self.sched.speed_mps * self.sched.dt_s
         x = x.copy()
         x[0] = x[0] - shift

@@ -107,4 +107,3 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         f"observed {g.attrs['observed_contraction']:.4f}; FD rel. error exact {err_exact:.1e}"
     )
     return g
-
