@@ -279,6 +279,28 @@ class WBC(_Frozen):
     qp_solver: Literal["daqp", "piqp"] = Field("daqp", description="WBC QP backend")
 
 
+class A1Loop(_Frozen):
+    """Design choices of the full-order layered loop (not in the paper; the same for every
+    controller of a comparison, trap 18). See :class:`robustgait.sim.layered.LayeredConfig`."""
+
+    base_target: Literal["mpc_prediction", "orbit", "reference"] = Field(
+        "mpc_prediction",
+        description="what the WBC's base task tracks: the MPC's one-sample prediction, the "
+        "template orbit, or the paper's heuristic (r0 + v t, 0, z0)",
+    )
+    law_start_s: float = Field(1.0, ge=0, description="robust term off before this time (s)")
+    law_ramp_s: float = Field(0.5, ge=0, description="then ramped in over this time (s)")
+    calf_on_block_fails: bool = Field(
+        False, description="a calf resting on a terrain block ends the trial"
+    )
+    orbit: Literal["template", "measured"] = Field(
+        "template",
+        description="x*_k of eq. (22) on the A1: the template orbit, or the A1's own limit "
+        "cycle under the normal MPC (measured once per validation)",
+    )
+    orbit_settle_s: float = Field(8.0, gt=0, description="normal-MPC run to measure x*_k (s)")
+
+
 class GaitSpec(_Frozen):
     """A whole gait spec: what every stage reads."""
 
@@ -295,6 +317,7 @@ class GaitSpec(_Frozen):
     failure: Failure = Failure()
     validate_: Validate = Field(Validate(), alias="validate")
     wbc: WBC = WBC()
+    a1: A1Loop = A1Loop()
 
     @model_validator(mode="after")
     def _cross_checks(self) -> GaitSpec:

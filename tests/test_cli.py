@@ -198,3 +198,25 @@ def test_lmi_solve_that_is_not_optimal(tmp_path, pipeline, monkeypatch):
     _one_line_error(invoke("synth", SPEC, "--out", str(tmp_path)), "infeasible")
     assert not (tmp_path / "synth.h5").exists()
     _no_leftovers(tmp_path)
+
+
+def test_changing_a_synth_field_reruns_only_synth(tmp_path, pipeline):
+    for s in ("gait", "linearize", "floquet", "synth"):
+        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+    r = invoke("run", SPEC, "--out", str(tmp_path), "--set", "synth.w_scale_N=[40, 40, 40]")
+    assert r.exit_code == 0, r.output
+    stages = ("gait", "linearize", "floquet", "synth")
+    status = {w[0]: w[1] for w in map(str.split, r.output.splitlines()) if w and w[0] in stages}
+    assert status == {
+        "gait": "current",
+        "linearize": "current",
+        "floquet": "current",
+        "synth": "ran",
+    }
+
+
+def test_adding_a_scenario_makes_nothing_stale(tmp_path, pipeline):
+    for s in ("gait", "linearize", "floquet", "synth"):
+        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+    r = invoke("run", SPEC, "--out", str(tmp_path), "--set", "scenarios.mine.kind=none")
+    assert r.exit_code == 0 and r.output.count("current") == 4, r.output

@@ -146,6 +146,17 @@ class LayeredConfig:
             )
 
 
+def layered_config_from_spec(spec: GaitSpec) -> LayeredConfig:
+    """The loop's design choices as the spec's ``[a1]`` table states them."""
+    a = spec.a1
+    return LayeredConfig(
+        base_target=a.base_target,
+        law_start_s=a.law_start_s,
+        law_ramp_s=a.law_ramp_s,
+        calf_on_block_fails=a.calf_on_block_fails,
+    )
+
+
 @dataclass
 class LoopStats:
     """Counters and per-call wall times of a run (seconds)."""

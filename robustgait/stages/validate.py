@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
 from robustgait.artifacts import Group, write_artifact
+from robustgait.control.robust_law import RobustLaw
 from robustgait.spec import GaitSpec, SpecError
 from robustgait.validation.campaign import margin_sweep, trial_batch
 from robustgait.validation.laws import load_laws, upstream_paths
@@ -95,6 +97,18 @@ def run_validate(
             spec, out_dir, plant, scenario_name, laws, z0, inputs, trials, seed, progress, on_trial
         )
     root = _root(spec, plant, scenario_name, "single")
+    if plant == "a1" and spec.a1.orbit == "measured" and set(laws) - {"normal"}:
+        from robustgait.validation.a1 import measured_orbit
+
+        progress("measuring the A1's own limit cycle under the normal MPC (a1.orbit)")
+        zero = RobustLaw.zero(arts["gait"]["z_aug"], arts["gait"]["contact"])
+        Zm = measured_orbit(spec, zero)
+        root.data["orbit_measured"] = Zm
+        laws = {
+            n: (law if n == "normal" else replace(law, Z_star=Zm[:, : law.n]))
+            for n, law in laws.items()
+        }
+    root.attrs["a1_orbit"] = spec.a1.orbit if plant == "a1" else "template"
     for name, law in laws.items():
         progress(f"{plant} {scenario_name}: {name}")
         if plant == "srb":

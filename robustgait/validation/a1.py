@@ -40,6 +40,7 @@ from robustgait.sim.layered import (
     LayeredConfig,
     LayeredLoop,
     deadline_misses,
+    layered_config_from_spec,
 )
 from robustgait.sim.terrain import BlockTerrain
 from robustgait.spec import GaitSpec, Scenario
@@ -292,6 +293,8 @@ def run_a1_trial(
 
         open_viewer_fn = open_viewer
     model = build_scene(scenario)
+    if config is None:
+        config = layered_config_from_spec(spec)
     loop = LayeredLoop(spec, law, model, make_disturbance(scenario, peak_N), config)
     if video is not None:
         recorder_video = VideoRecorder(model, Path(video))
@@ -473,3 +476,33 @@ def _log(
     }
     log.attrs = attrs
     return log
+
+
+def measured_orbit(spec: GaitSpec, normal: RobustLaw, periods: int = 8) -> np.ndarray:
+    """The A1's own limit cycle under the normal MPC, as x*_k for eq. (22) on the A1.
+
+    The full-order robot does not settle on the template orbit (it sits a few cm and about a
+    degree away), so a template x*_k would make the robust term act on a permanent offset.
+    This runs the normal MPC on flat ground for ``spec.a1.orbit_settle_s`` and averages the
+    measured augmented state z over the last ``periods`` gait periods, phase by phase.
+    Returns (M+1, n) with row M equal to row 0.
+    """
+    flat = Scenario(kind="none", duration_s=spec.a1.orbit_settle_s)
+    log = run_a1_trial(spec, flat, normal)
+    if not log.survived:
+        raise A1TrialError(
+            f"the normal MPC fell while measuring the A1 limit cycle ({log.attrs['failure_reason']}"
+            "); set a1.orbit = 'template'"
+        )
+    M = normal.M
+    z, t = log.data["z"], log.data["t"]
+    k = np.rint(t / spec.gait.dt_s).astype(int)
+    last = k.max()
+    Z = np.zeros((M + 1, z.shape[1]))
+    for phase in range(M):
+        rows = (k % M == phase) & (k > last - periods * M)
+        if not rows.any():
+            raise A1TrialError("a1.orbit_settle_s is too short to measure the limit cycle")
+        Z[phase] = z[rows].mean(axis=0)
+    Z[M] = Z[0]
+    return Z
