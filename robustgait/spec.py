@@ -171,9 +171,10 @@ class Synth(_Frozen):
         2e-3, description="penalty on v in z = [C x; W_v v] (m/N), scalar or 12 diagonal entries"
     )
     W_x: Vec12 = Field(
-        default=[0.0] * 12,
-        description="extra performance rows W_x x~ beside z = r (units m per state unit), "
-        "e.g. weights on roll/pitch; all zero reproduces the paper's z = r",
+        default=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0],
+        description="extra performance rows W_x x~ beside z = r (m per state unit); the "
+        "default 0.3 m/rad on roll, pitch, yaw stops the gain from buying position with "
+        "tilt; all zero (with W_v = 0) reproduces the paper's z = r",
     )
     w_scale_N: Vec3 = Field(default=[50.0, 50.0, 50.0], description="disturbance scaling (N)")
     solver: Literal["CLARABEL", "SCS"] = Field("CLARABEL", description="SDP solver for cvxpy")
