@@ -216,7 +216,9 @@ def test_active_set_reaches_the_all_vertex_optimum(planar, norm: str) -> None:
     full = synthesize(norm, A, verts, W_V, W_SCALE, active_set=False)
     act = synthesize(norm, A, verts, W_V, W_SCALE)
     assert _solved(full) and _solved(act)
-    assert act.scaling["rounds"] >= 1
+    if norm == "hinf":  # here 3 of the 6 vertices suffice: the others are certified separately
+        assert len(act.scaling["active_vertices"]) < len(verts)
+        assert act.scaling["rounds"] >= 2
     assert act.mu == pytest.approx(full.mu, rel=SAME_PROBLEM_RTOL)
     assert act.lmi_min_eig > 0 and full.lmi_min_eig > 0
     vn = ce.vertex_norms_sq(norm, A, verts, act.K, W_V, W_SCALE)

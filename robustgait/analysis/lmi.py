@@ -116,6 +116,10 @@ DENSIFY_MIN_VERTICES = 10
 #: Per round, the worst violated vertices are added, at most ``max(ACTIVE_SET_ADD, n_active)``
 #: of them (so the active set at most doubles: few rounds even when many vertices matter).
 ACTIVE_SET_ADD = 3
+#: When the active and the violated vertices together exceed this fraction of all vertices, the
+#: next solve takes all of them (on a trot-like 60-sample test, H2 ended with all 60 active after
+#: seven rounds, 438 s; H-infinity with 49 after six, 258 s).
+ACTIVE_SET_FULL_FRACTION = 0.5
 #: A vertex outside the active set is accepted if its certified bound is at most
 #: ``mu_active * (1 + ACTIVE_SET_RTOL)``; the returned mu is then within this factor of the
 #: optimum over all vertices (the active-set optimum is a lower bound of it).
@@ -890,7 +894,10 @@ def synthesize(
         if not bad:
             break
         bad.sort(key=lambda i: -bounds[i])
-        active = sorted(active + bad[: max(ACTIVE_SET_ADD, len(active))])
+        if len(active) + len(bad) > ACTIVE_SET_FULL_FRACTION * nH:
+            active = list(range(nH))  # most vertices matter: one solve over all is cheaper
+        else:
+            active = sorted(active + bad[: max(ACTIVE_SET_ADD, len(active))])
 
     solve_time = time.perf_counter() - t0
     scaling.update(active_vertices=list(active), rounds=rounds, solver_iterations=iters)
