@@ -262,6 +262,13 @@ class Validate(_Frozen):
     position_feedback: bool = Field(
         True, description="include the COM position error in dx (False: position-free, trap 21)"
     )
+    v_max_N: float = Field(
+        20.0,
+        gt=0,
+        description="scale the robust term down (direction kept) so no force component "
+        "exceeds this (N); far from the orbit the linear gain does harm (trap 21); a huge "
+        "value such as 1e9 removes the limit",
+    )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
     reanchor_xy: bool = Field(
         False, description="A1: re-anchor the x, y reference to the measured COM (trap 18)"

@@ -180,3 +180,39 @@ def test_interrupted_trial_batch_keeps_the_last_complete_write(pipeline):
         n = h["normal"].attrs["trials"]
         assert 1 <= n < 40
         assert h["h2"]["survived"].shape[0] == h["h2"].attrs["trials"]
+
+
+def test_success_plot_handles_all_and_none(tmp_path):
+    """Wilson bounds at 0 % and 100 % must not give negative error bars."""
+    import json
+
+    from robustgait.artifacts import Group
+    from robustgait.plots.template import success_plot
+
+    root = Group(attrs={"scenario": "random_force", "scenario_json": json.dumps({})})
+    for name, k in (("normal", 10), ("h2", 0)):
+        lo, hi = wilson_interval(k, 10)
+        root.groups[name] = Group(
+            attrs={"success_rate": k / 10, "ci_low": lo, "ci_high": hi, "trials": 10}
+        )
+    assert success_plot(root, tmp_path / "s.png").stat().st_size > 5_000
+
+
+def test_robust_term_is_limited_in_size_not_direction(orbit, loop):
+    """validate.v_max_N scales v down, keeping its direction (trap 21)."""
+    rng = np.random.default_rng(1)
+    n = orbit.Z.shape[1]
+    args = dict(
+        K=rng.standard_normal((12, n)) * 500.0,
+        Lambda_inv=np.repeat(np.eye(n)[None], loop.M + 1, axis=0),
+        Z_star=orbit.Z,
+        contact=loop.sched.contact_table(),
+    )
+    free, capped = RobustLaw(**args), RobustLaw(**args, v_max_N=20.0)
+    z = orbit.Z[3] + 0.05 * rng.standard_normal(n)
+    v, vc = free(3, z), capped(3, z)
+    assert np.abs(v).max() > 20.0
+    assert np.abs(vc).max() == pytest.approx(20.0)
+    np.testing.assert_allclose(vc / np.linalg.norm(vc), v / np.linalg.norm(v), rtol=1e-12)
+    small = orbit.Z[3] + 1e-6
+    np.testing.assert_array_equal(capped(3, small), free(3, small))

@@ -4,7 +4,9 @@ The orbit x*_k, Lambda_inv and K come from ``gait.h5``, ``floquet.h5`` and ``syn
 state is the augmented one of the linearization (footholds included when the exact method was
 used), in coordinates that move with the reference. The term is phase-locked: k is the gait
 sample, ``Lambda_inv`` is indexed modulo the Floquet period and the orbit modulo M. It acts on
-stance legs only (trap 7); how it reaches the plant (as a QP cost offset, or added and
+stance legs only (trap 7) and, with ``v_max_N``, is scaled down (direction kept) where
+it would exceed that size: far from the orbit the linear gain does harm (trap 21); how it
+reaches the plant (as a QP cost offset, or added and
 projected on the cone) is the caller's choice (:class:`~robustgait.spec.Validate`).
 """
 
@@ -25,6 +27,7 @@ class RobustLaw:
     contact: np.ndarray  # (M, 4) bool
     position_feedback: bool = True
     name: str = "normal"
+    v_max_N: float | None = None  # scale v down so that no component exceeds this (N)
 
     @property
     def M(self) -> int:
@@ -50,4 +53,9 @@ class RobustLaw:
     def __call__(self, k: int, z: np.ndarray) -> np.ndarray:
         P = self.Lambda_inv.shape[0] - 1
         v = self.K @ (self.Lambda_inv[k % P] @ self.error(k, z))
-        return v * np.repeat(self.contact[k % self.M], 3)
+        v = v * np.repeat(self.contact[k % self.M], 3)
+        if self.v_max_N is not None:
+            peak = float(np.abs(v).max())
+            if peak > self.v_max_N:
+                v = v * (self.v_max_N / peak)  # keep the direction, limit the size (trap 21)
+        return v

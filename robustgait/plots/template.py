@@ -75,7 +75,9 @@ def success_plot(root: Group, path: Path) -> Path:
     hi = np.array([root.groups[n].attrs.get("ci_high", np.nan) for n in names])
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.bar(names, rate, color=[COLORS.get(n) for n in names], alpha=0.7)
-    ax.errorbar(names, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="k", capsize=6)
+    # Wilson bounds can miss the rate by rounding at 0 % and 100 %: clip the error bars
+    yerr = np.clip([rate - lo, hi - rate], 0.0, None)
+    ax.errorbar(names, rate, yerr=yerr, fmt="none", ecolor="k", capsize=6)
     n_tr = root.groups[names[0]].attrs.get("trials", 0)
     ax.set_ylabel("success rate (Wilson 95 %)")
     ax.set_ylim(0, 1)

@@ -46,6 +46,7 @@ def _root(spec: GaitSpec, plant: str, scenario_name: str, mode: str) -> Group:
             "mode": mode,
             "feedback": spec.validation.feedback,
             "position_feedback": spec.validation.position_feedback,
+            "v_max_N": spec.validation.v_max_N,
         }
     )
 

@@ -40,5 +40,6 @@ def load_laws(
             contact=contact,
             position_feedback=spec.validation.position_feedback,
             name=c,
+            v_max_N=spec.validation.v_max_N,
         )
     return laws, arts
