@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -52,21 +53,25 @@ def test_undisturbed_run_stays_on_the_orbit(spec, orbit, loop):
     assert np.abs(log.data["z_aug"] - orbit.Z[ks]).max() < ATOL_ORBIT
 
 
+def _random_law(orbit, loop, rng, scale: float) -> RobustLaw:
+    """A deliberately large random gain in the original coordinates (Lambda = I)."""
+    n = orbit.Z.shape[1]
+    return RobustLaw(
+        K=rng.standard_normal((12, n)) * scale,
+        Lambda_inv=np.repeat(np.eye(n)[None], loop.M + 1, axis=0),
+        Z_star=orbit.Z,
+        contact=loop.sched.contact_table(),
+        name="big",
+    )
+
+
 @pytest.mark.parametrize("feedback", ["qp_offset", "project"])
 def test_applied_forces_stay_in_the_cone_and_bounds(orbit, loop, feedback):
     """Trap 7: a large robust term must not push any applied force out of the cone."""
     spec = _spec().model_copy(
         update={"validate_": _spec().validation.model_copy(update={"feedback": feedback})}
     )
-    rng = np.random.default_rng(0)
-    n = orbit.Z.shape[1]
-    law = RobustLaw(
-        K=rng.standard_normal((12, n)) * 400.0,
-        Lambda_inv=np.repeat(np.eye(n)[None], loop.M + 1, axis=0),
-        Z_star=orbit.Z,
-        contact=loop.sched.contact_table(),
-        name="big",
-    )
+    law = _random_law(orbit, loop, np.random.default_rng(0), 400.0)
     sc = spec.scenario("push_moderate").model_copy(update={"duration_s": 6.0})
     log = run_srb_trial(spec, sc, law, orbit.Z[0], loop=loop)
     f = log.data["u"].reshape(-1, 4, 3)
@@ -202,13 +207,8 @@ def test_robust_term_is_limited_in_size_not_direction(orbit, loop):
     """validate.v_max_N scales v down, keeping its direction (trap 21)."""
     rng = np.random.default_rng(1)
     n = orbit.Z.shape[1]
-    args = dict(
-        K=rng.standard_normal((12, n)) * 500.0,
-        Lambda_inv=np.repeat(np.eye(n)[None], loop.M + 1, axis=0),
-        Z_star=orbit.Z,
-        contact=loop.sched.contact_table(),
-    )
-    free, capped = RobustLaw(**args), RobustLaw(**args, v_max_N=20.0)
+    free = _random_law(orbit, loop, rng, 500.0)
+    capped = replace(free, v_max_N=20.0)
     z = orbit.Z[3] + 0.05 * rng.standard_normal(n)
     v, vc = free(3, z), capped(3, z)
     assert np.abs(v).max() > 20.0
