@@ -26,10 +26,10 @@ from robustgait import __version__
 from robustgait.spec import GaitSpec, canonical_json, spec_sha256
 
 SCHEMA_VERSIONS: dict[str, int] = {
-    "gait": 1,
+    "gait": 2,  # 2: drift_m (relative periodic orbit of a re-anchored MPC)
     "linearize": 1,
-    "floquet": 1,
-    "synth": 1,
+    "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
+    "synth": 2,  # 2: S, sector_min, stagewise norms on the synthesized output
     "validate": 1,
 }
 

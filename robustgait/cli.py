@@ -138,7 +138,7 @@ def validate(
     scenario: Annotated[str, typer.Option("--scenario", help="a [scenarios.NAME] of the spec")],
     plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
     controller: Annotated[
-        str, typer.Option("--controller", help="normal, h2, hinf or all")
+        str, typer.Option("--controller", help="normal, h2, hinf, damper or all")
     ] = "all",
     sweep: Annotated[
         str | None, typer.Option("--sweep", help="'peak': largest survivable push per axis")
@@ -159,14 +159,15 @@ def validate(
     from robustgait.pipeline import default_out_dir
     from robustgait.plots.validation import validation_plots
     from robustgait.stages.validate import run_validate
+    from robustgait.validation.laws import CONTROLLERS
 
     s = _load(spec, set_, [])
     folder = out_dir or default_out_dir(s)
     if plant not in ("srb", "a1"):
         _fail(f"--plant {plant}: choose srb (template) or a1 (full-order MuJoCo)")
-    names = ("normal", "h2", "hinf") if controller == "all" else (controller,)
-    if any(n not in ("normal", "h2", "hinf") for n in names):
-        _fail(f"--controller {controller}: choose normal, h2, hinf or all")
+    names = CONTROLLERS if controller == "all" else (controller,)
+    if any(n not in CONTROLLERS for n in names):
+        _fail(f"--controller {controller}: choose {', '.join(CONTROLLERS)} or all")
     if video is not None:
         from robustgait.sim.video import check_video_writer
 

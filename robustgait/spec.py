@@ -120,6 +120,13 @@ class MPC(_Frozen):
     friction_mu: float = Field(0.6, gt=0, description="friction coefficient of the linearized cone")
     f_max_N: float = Field(250.0, gt=0, description="upper bound on each normal force (N)")
     qp_solver: Literal["daqp", "piqp", "clarabel"] = Field("daqp", description="QP backend")
+    position_reference: Literal["absolute", "reanchored"] = Field(
+        "absolute",
+        description="absolute: the paper's reference r_0 + (v t, 0) with Q on x, y; "
+        "reanchored: the x, y reference is re-anchored to the current COM at every sample (the "
+        "MPC tracks velocity; the closed loop is translation invariant and the robust law acts "
+        "on translation-invariant coordinates, robustgait.model.invariance)",
+    )
 
     @field_validator("Q_diag", "R_diag")
     @classmethod
@@ -177,6 +184,15 @@ class Synth(_Frozen):
         "tilt; all zero (with W_v = 0) reproduces the paper's z = r",
     )
     w_scale_N: Vec3 = Field(default=[50.0, 50.0, 50.0], description="disturbance scaling (N)")
+    sector_min: float = Field(
+        1.0,
+        gt=0,
+        le=1,
+        description="saturation-aware design: the LMIs also hold with v scaled by any constant "
+        "beta in [sector_min, 1] (each vertex doubled with sector_min * B_bar); with the size "
+        "limit validate.v_max_N the certificate then covers raw terms up to v_max_N / sector_min; "
+        "1 is the plain design",
+    )
     solver: Literal["CLARABEL", "SCS"] = Field("CLARABEL", description="SDP solver for cvxpy")
 
     @field_validator("w_scale_N")
@@ -268,6 +284,13 @@ class Validate(_Frozen):
         description="scale the robust term down (direction kept) so no force component "
         "exceeds this (N); far from the orbit the linear gain does harm (trap 21); a huge "
         "value such as 1e9 removes the limit",
+    )
+    damper_Ns_per_m: float = Field(
+        200.0,
+        ge=0,
+        description="gain of the 'damper' baseline: a horizontal force -damper * (rdot - "
+        "rdot*_k) on the COM (N per m/s), split over the stance legs, with the same size "
+        "limit v_max_N; what a hand-made term does without any synthesis",
     )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
     reanchor_xy: bool = Field(

@@ -43,6 +43,11 @@ HINF_N_REFINE = 6
 HINF_XATOL = 1e-12
 
 
+#: Absolute tolerance (relative to the largest entry) of ``(A_k + B_k G_k) T = T`` under which an
+#: applied loop counts as translation invariant: rounding of exact Jacobians is ~1e-14.
+SYMMETRY_ABS_TOL = 1e-9
+
+
 def spectral_radius(A: np.ndarray) -> float:
     """Largest eigenvalue modulus of a square matrix (``inf`` if it has non-finite entries)."""
     A = np.asarray(A, dtype=float)
@@ -427,3 +432,31 @@ def certify(
         stable=bool(rho < 1.0),
         warnings=tuple(msgs),
     )
+
+
+def applied_periodic_spectral_radius(
+    A: np.ndarray, B: np.ndarray, G: np.ndarray, T: np.ndarray | None = None
+) -> float:
+    """Spectral radius of the periodic loop ``prod_k (A_k + B_k G_k)`` of a law as applied.
+
+    ``G`` (M, nu, n) are the linear maps from the state error to the term that the law really
+    applies at each sample (masks included: DESIGN trap 23), in the coordinates of (9). When the
+    loop is translation invariant (``T`` given: the open loop has ``A_k T = T`` and the law
+    ``G_k T = 0``), the two neutral translation multipliers are quotiented out and the radius of
+    the remaining ones is returned; a law that does not annihilate ``T`` is certified on the
+    full state, translation included.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    G = np.asarray(G, dtype=float)
+    M, n, _ = A.shape
+    A_cl = A + B @ G
+    if T is not None and np.abs(A_cl @ T - T).max() <= SYMMETRY_ABS_TOL * max(
+        1.0, float(np.abs(A_cl).max())
+    ):
+        from robustgait.model.invariance import lift, selection
+
+        S, R = selection(n), lift(n)
+        A_cl = S @ A_cl @ R
+    ident = np.zeros((M, A_cl.shape[1], 0))
+    return periodic_spectral_radius(A_cl, ident, None, np.zeros((M + 1, 0, A_cl.shape[1])))

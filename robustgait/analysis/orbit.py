@@ -4,6 +4,13 @@ The unknown is the SRB state x~_0 at sample 0 (a touchdown), in coordinates that
 the reference; the footholds at sample 0 follow from it by Raibert's heuristic, so the period
 map is ``P: x~_0 -> x~_M`` on R^12. Newton's method uses the exact Jacobian of ``P`` (the
 product of the complex-step step Jacobians, :mod:`analysis.jacobians`).
+
+With a re-anchored MPC the closed loop is translation invariant
+(:mod:`robustgait.model.invariance`): ``P(x + t) = P(x) + t`` for horizontal translations t, so
+the orbit is a relative periodic orbit, ``P(x_0) = x_0 + t`` with a drift t that need not be
+zero (the average speed need not equal the command exactly). It is found in the quotient: the
+start has zero horizontal position, and the residual and Newton step use the 10 coordinates
+without it. ``Orbit.drift_m`` records t.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ import numpy as np
 
 from robustgait.analysis.jacobians import foothold_lift, product, step_jacobians
 from robustgait.control.mpc import MPCError, MPCSolution
+from robustgait.model.invariance import POSITION_ROWS
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 
@@ -40,6 +48,7 @@ class Orbit:
     observed_contraction: float
     periods_simulated: int
     newton_residuals: list[float]
+    drift_m: np.ndarray  # (2,) horizontal drift per period (zero for absolute tracking)
 
 
 def _check_sane(loop: TemplateLoop, z: np.ndarray, where: str) -> None:
@@ -86,10 +95,27 @@ def period_map_jacobian(loop: TemplateLoop, Z: np.ndarray, sols: list[MPCSolutio
     return product(A) @ foothold_lift(loop, Z[0, :NX])
 
 
+def _free_rows(loop: TemplateLoop) -> np.ndarray:
+    """The coordinates of x~_0 that shooting solves for (all, or all but the horizontal
+    position when the loop is translation invariant)."""
+    if loop.mpc.reanchored:
+        return np.array([i for i in range(NX) if i not in POSITION_ROWS])
+    return np.arange(NX)
+
+
+def _restart(loop: TemplateLoop, x: np.ndarray) -> np.ndarray:
+    """The next period's start: x itself, or x translated to zero horizontal position."""
+    x = x.copy()
+    if loop.mpc.reanchored:
+        x[list(POSITION_ROWS)] = 0.0
+    return x
+
+
 def find_orbit(loop: TemplateLoop, progress: Callable[[str], None] | None = None) -> Orbit:
     """Simulate to the periodic orbit, refine by Newton shooting, check Assumption 2."""
     o = loop.spec.orbit
     say = progress or (lambda _msg: None)
+    free = _free_rows(loop)
     x = loop.initial_state()[:NX]
     changes: list[float] = []
     p = 0
@@ -97,9 +123,9 @@ def find_orbit(loop: TemplateLoop, progress: Callable[[str], None] | None = None
         Z, _U, _s = period_map(loop, x)
         for k in range(0, loop.M + 1, 10):
             _check_sane(loop, Z[k], f"period {p}, sample {k}")
-        change = float(np.abs(Z[-1, :NX] - x).max())
+        change = float(np.abs(Z[-1, free] - x[free]).max())
         changes.append(change)
-        x = Z[-1, :NX]
+        x = _restart(loop, Z[-1, :NX])
         if change < o.settle_tol:
             break
         if p >= 30 and change > 0.5 * changes[p - 20]:
@@ -124,15 +150,16 @@ def find_orbit(loop: TemplateLoop, progress: Callable[[str], None] | None = None
     residuals: list[float] = []
     for it in range(o.newton_iters):
         Z, U, sols = period_map(loop, x)
-        res = Z[-1, :NX] - x
+        res = Z[-1, free] - x[free]
         residuals.append(float(np.abs(res).max()))
         say(f"Newton {it}: residual {residuals[-1]:.2e}")
         if residuals[-1] <= 0.01 * o.period_residual_tol:
             break
-        J = period_map_jacobian(loop, Z, sols)[:NX]
-        x = x - np.linalg.solve(J - np.eye(NX), res)
+        J = period_map_jacobian(loop, Z, sols)[np.ix_(free, free)]
+        x = x.copy()
+        x[free] -= np.linalg.solve(J - np.eye(free.size), res)
     Z, U, sols = period_map(loop, x)
-    resid = float(np.abs(Z[-1, :NX] - Z[0, :NX]).max())
+    resid = float(np.abs(Z[-1, free] - Z[0, free]).max())
     if resid > o.period_residual_tol:
         raise OrbitError(
             f"Newton shooting stalled at period residual {resid:.2e} > "
@@ -144,4 +171,5 @@ def find_orbit(loop: TemplateLoop, progress: Callable[[str], None] | None = None
             f"the orbit touches a QP inequality (margin {margin:.2e} N), so Assumption 2 fails; "
             "raise mpc.friction_mu or lower the speed"
         )
-    return Orbit(Z, U, sols, resid, margin, observed, p, residuals)
+    drift = Z[-1, list(POSITION_ROWS)] - Z[0, list(POSITION_ROWS)]
+    return Orbit(Z, U, sols, resid, margin, observed, p, residuals, drift)

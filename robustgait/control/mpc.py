@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robustgait.control.qp import Backend, QPResult, QPSolver
+from robustgait.model.invariance import reanchor
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
 from robustgait.model.srb import NX, A_op, SRBParams, d_op, rotation_z
 from robustgait.spec import GaitSpec
@@ -71,6 +72,7 @@ class ConvexMPC:
         self.mu_c = m.friction_mu / np.sqrt(2.0)
         self.f_max = m.f_max_N
         self.solver = QPSolver(backend or m.qp_solver)
+        self.reanchored = m.position_reference == "reanchored"
         N = self.N
         Q = np.asarray(m.Q_diag)
         self.q_bar = np.concatenate([np.tile(Q, N - 1), m.P_scale * Q])
@@ -141,7 +143,10 @@ class ConvexMPC:
 
     def build(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> QPData:
         """Condensed QP of eq. (5) at sample k from state x (coordinates moving with the
-        reference) and the current stance footholds."""
+        reference) and the current stance footholds. A re-anchored MPC first moves its
+        reference to the current COM (:func:`~robustgait.model.invariance.reanchor`)."""
+        if self.reanchored:
+            x, stance_xy = reanchor(x, stance_xy)
         N, dt = self.N, self.dt
         feet = self.horizon_feet(k, x, stance_xy)
         dtype = feet.dtype

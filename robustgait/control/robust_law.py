@@ -1,8 +1,12 @@
-"""The robust law of eq. (22): u = pi(k, x) + K Lambda_k^{-1} (x - x*_k).
+"""The robust law of eq. (22): u = pi(k, x) + K Lambda_k^{-1} S (z - z*_k).
 
-The orbit x*_k, Lambda_inv and K come from ``gait.h5``, ``floquet.h5`` and ``synth.h5``. The
-state is the augmented one of the linearization (footholds included when the exact method was
-used), in coordinates that move with the reference. The term is phase-locked: k is the gait
+The orbit z*_k, Lambda_inv, S and K come from ``gait.h5``, ``floquet.h5`` and ``synth.h5``. The
+state z is the augmented one of the linearization (footholds included when the exact method was
+used), in coordinates that move with the reference; ``S`` maps its error to the coordinates
+the gain was synthesized in: the identity (the paper's law on the full state), or, for a
+re-anchored MPC, the translation-invariant coordinates of :mod:`robustgait.model.invariance`
+(no absolute position, footholds relative to the COM), so the term never pushes toward an
+absolute position (DESIGN trap 22). The term is phase-locked: k is the gait
 sample, ``Lambda_inv`` is indexed modulo the Floquet period and the orbit modulo M. It acts on
 stance legs only (trap 7) and, with ``v_max_N``, is scaled down (direction kept) where
 it would exceed that size: far from the orbit the linear gain does harm (trap 21); how it
@@ -19,15 +23,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class RobustLaw:
-    """v_k = K Lambda_inv_k (z - z*_k), masked to the stance legs of sample k."""
+    """v_k = K Lambda_inv_k S (z - z*_k), masked to the stance legs of sample k."""
 
     K: np.ndarray  # (12, m)
-    Lambda_inv: np.ndarray  # (P+1, m, n)
+    Lambda_inv: np.ndarray  # (P+1, m, n_law)
     Z_star: np.ndarray  # (M+1, n), orbit in moving coordinates
     contact: np.ndarray  # (M, 4) bool
     position_feedback: bool = True
     name: str = "normal"
     v_max_N: float | None = None  # scale v down so that no component exceeds this (N)
+    S: np.ndarray | None = None  # (n_law, n) coordinates of the law; None: the identity
 
     @property
     def M(self) -> int:
@@ -44,15 +49,20 @@ class RobustLaw:
         return cls(np.zeros((12, 1)), np.zeros((2, 1, n)), Z_star, contact, True, "normal")
 
     def error(self, k: int, z: np.ndarray) -> np.ndarray:
+        """S (z - z*_k): the error in the law's coordinates."""
         dz = z[: self.n] - self.Z_star[k % self.M]
         if not self.position_feedback:
             dz = dz.copy()
             dz[0:3] = 0.0
-        return dz
+        return dz if self.S is None else self.S @ dz
+
+    def raw(self, k: int, z: np.ndarray) -> np.ndarray:
+        """K Lambda_inv_k S (z - z*_k) before the stance mask and the size limit."""
+        P = self.Lambda_inv.shape[0] - 1
+        return self.K @ (self.Lambda_inv[k % P] @ self.error(k, z))
 
     def __call__(self, k: int, z: np.ndarray) -> np.ndarray:
-        P = self.Lambda_inv.shape[0] - 1
-        v = self.K @ (self.Lambda_inv[k % P] @ self.error(k, z))
+        v = self.raw(k, z)
         v = v * np.repeat(self.contact[k % self.M], 3)
         if self.v_max_N is not None:
             peak = float(np.abs(v).max())

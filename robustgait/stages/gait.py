@@ -62,8 +62,9 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         "z_aug": orbit.Z,
         "margin_per_sample": np.array([s.margin_N for s in orbit.solutions]),
         "newton_residuals": np.array(orbit.newton_residuals),
+        "drift_m": orbit.drift_m,
     }
-    g.units = {"u": "N", "r_feet": "m", "margin_per_sample": "N"}
+    g.units = {"u": "N", "r_feet": "m", "margin_per_sample": "N", "drift_m": "m"}
     g.attrs = {
         "M": M,
         "dt": loop.sched.dt_s,
@@ -73,6 +74,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         "observed_contraction": orbit.observed_contraction,
         "periods_simulated": orbit.periods_simulated,
         "qp_solver": loop.mpc.solver.backend,
+        "position_reference": loop.spec.mpc.position_reference,
         "state_layout": "r(3), rdot(3), alpha=roll,pitch,yaw(3), omega body(3)",
         "z_aug_layout": "x with r_xy relative to the reference (12), p_front(2), p_rear(2)",
     }

@@ -3,6 +3,23 @@ each certified a posteriori (vertex norms, every-k norms, periodic closed-loop s
 
 Reads ``floquet.h5`` and ``linearize.h5``; writes ``synth.h5`` (DESIGN.md §4). The LMIs carry
 the D-term penalty W_v on v (trap 5); W_v = 0 is the paper's exact formulation.
+
+Everything is computed in the coordinates the robust law acts on (``floquet.h5`` ``S``): the
+full linearized state, or the translation-invariant coordinates of a re-anchored MPC, so every
+certified number describes the law as applied, ``v = K Λinv_k S (z - z*_k)`` (trap 23): the
+vertex norms, the every-k norms (with the same output z as mu, trap 24) and the periodic
+spectral radius of ``prod_k (A_k + B_k K Λinv_k)`` on the reduced system, which is exactly
+the applied loop (the two translation multipliers of the full state are 1 by symmetry).
+
+With ``synth.sector_min < 1`` each vertex is doubled with ``sector_min * B_bar``: the bound
+then holds for every constant scaling of v in [sector_min, 1], the form the size limit
+``validate.v_max_N`` takes (direction kept, size scaled). The D term is not scaled at the
+extra vertices, so there the output penalises the unscaled K x: conservative.
+
+One norm's trouble does not cost the other (trap 25): a solve that ends other than 'optimal'
+is kept, and labelled, when its a-posteriori certificate holds (every vertex below mu, the
+LMI blocks positive definite at the returned point); otherwise it is retried with the other
+SDP solver, and only a norm that still fails is an error.
 """
 
 from __future__ import annotations
@@ -14,13 +31,15 @@ import numpy as np
 
 from robustgait.analysis.certify import certify
 from robustgait.analysis.jacobians import product
-from robustgait.analysis.lmi import Vertex, synthesize
+from robustgait.analysis.lmi import SynthesisResult, Vertex, synthesize
 from robustgait.artifacts import Artifact, Group
+from robustgait.model import invariance
 from robustgait.spec import GaitSpec
 
 NAME = "synth"
 UPSTREAM: tuple[str, ...] = ("floquet", "linearize")
 NORMS = ("h2", "hinf")
+SOLVERS = ("CLARABEL", "SCS")
 
 
 class SynthError(RuntimeError):
@@ -32,16 +51,34 @@ def W_v_matrix(spec: GaitSpec) -> np.ndarray:
     return np.diag(np.full(12, float(w)) if isinstance(w, int | float) else np.asarray(w))
 
 
-def performance_output(spec: GaitSpec, C_bar: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
-    """C of the performance output in Floquet coordinates: the paper's C_bar_k = C_k Lambda_k
-    (z = r), stacked with the optional rows W_x x~ = W_x Lambda_k x_bar (spec synth.W_x)."""
+def performance_output(
+    spec: GaitSpec, C_bar: np.ndarray, Lambda: np.ndarray, S: np.ndarray
+) -> np.ndarray:
+    """C of the performance output in Floquet coordinates, the same for mu, the vertices and
+    every k (trap 24): the paper's C_bar_k = C_k Lambda_k (z = r; only the height survives in
+    the invariant coordinates), stacked with the rows W_x x~ = W_x L Lambda_k x_bar (spec
+    synth.W_x, L = :func:`invariance.state_rows`)."""
     w = np.asarray(spec.synth.W_x, dtype=float)
     rows = np.flatnonzero(w > 0)
+    L = invariance.state_rows(S)
+    blind = [int(r) for r in rows if not np.any(L[r])]
+    if blind:
+        raise SynthError(
+            f"synth.W_x weights state rows {blind} (absolute x, y position), which the "
+            "translation-invariant law does not see; set those entries of synth.W_x to 0"
+        )
     if rows.size == 0:
         return C_bar
     P = C_bar.shape[0]
-    extra = np.stack([w[rows, None] * Lambda[k][rows] for k in range(P)])
+    extra = np.stack([w[rows, None] * (L @ Lambda[k])[rows] for k in range(P)])
     return np.concatenate([C_bar, extra], axis=1)
+
+
+def sector_vertices(vertices: list[Vertex], beta_min: float) -> list[Vertex]:
+    """The vertices, and with beta_min < 1 each again with beta_min * B_bar (v scaled down)."""
+    if beta_min >= 1.0:
+        return vertices
+    return vertices + [Vertex(beta_min * v.B_bar, v.E_bar, v.C_bar) for v in vertices]
 
 
 def closed_loop_product(A, B, K, Lambda_inv) -> np.ndarray:
@@ -50,60 +87,88 @@ def closed_loop_product(A, B, K, Lambda_inv) -> np.ndarray:
     return product(np.stack([A[k] + B[k] @ K @ Lambda_inv[k] for k in range(P)]))
 
 
+def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress):
+    """Solve and certify one norm, retrying with the other SDP solver (trap 25)."""
+    first = spec.synth.solver
+    tried: list[str] = []
+    for solver in (first, *[s for s in SOLVERS if s != first]):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = synthesize(norm, A_bar, vertices, W_v, w_scale, solver=solver)
+        for w in caught:
+            progress(f"warning: {w.message}")
+        if not np.all(np.isfinite(res.K)):
+            tried.append(f"{solver}: {res.status}")
+            continue
+        cert = certify_fn(res)
+        certified = bool(res.scaling.get("certified", False)) and cert.holds
+        if res.status == "optimal" and cert.holds:
+            return res, cert, res.status
+        if certified:
+            label = f"{res.status} (certified a posteriori)"
+            progress(f"{norm}: {solver} ended '{res.status}'; its certificate holds, kept")
+            return res, cert, label
+        tried.append(f"{solver}: {res.status}, certificate {'holds' if cert.holds else 'fails'}")
+    raise SynthError(
+        f"{norm} LMI solve failed ({'; '.join(tried)}); scale the problem with synth.W_v > 0 "
+        "and synth.w_scale_N, or use more vertices"
+    )
+
+
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
     fl, lin = upstream["floquet"], upstream["linearize"]
     P = int(fl.attrs["period"])
-    M = lin["A_cl"].shape[0]
-    A = np.stack([lin["A_cl"][k % M] for k in range(P)])
-    B = np.stack([lin["B"][k % M] for k in range(P)])
+    S = fl["S"]
+    A_law, B_law, *_ = invariance.law_coordinates(
+        S.shape[0] < S.shape[1], lin["A_cl"], lin["B"], lin["E"], lin["C"]
+    )
+    M = A_law.shape[0]
+    A = np.stack([A_law[k % M] for k in range(P)])
+    B = np.stack([B_law[k % M] for k in range(P)])
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
-    C_perf = performance_output(spec, C_bar, fl["Lambda"])
-    vertices = [Vertex(B_bar[k], E_bar[k], C_perf[k]) for k in vidx]
+    C_perf = performance_output(spec, C_bar, fl["Lambda"], S)
+    beta = float(spec.synth.sector_min)
+    vertices = sector_vertices([Vertex(B_bar[k], E_bar[k], C_perf[k]) for k in vidx], beta)
     W_v = W_v_matrix(spec)
     w_scale = np.asarray(spec.synth.w_scale_N, dtype=float)
     root = Group()
-    root.attrs = {"vertices": ",".join(str(int(k)) for k in vidx)}
+    root.attrs = {
+        "vertices": ",".join(str(int(k)) for k in vidx),
+        "coordinates": str(fl.attrs.get("coordinates", "full")),
+        "sector_min": beta,
+    }
     for norm in NORMS:
         progress(f"{norm}: solving the LMIs over {len(vertices)} vertices")
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            res = synthesize(norm, A_bar, vertices, W_v, w_scale, solver=spec.synth.solver)
-        for w in caught:
-            progress(f"warning: {w.message}")
-        if res.status != "optimal":
-            raise SynthError(
-                f"{norm} LMI solve ended '{res.status}', not optimal; scale the problem with "
-                "synth.W_v > 0 and synth.w_scale_N, or use more vertices"
+
+        def certify_fn(res: SynthesisResult, norm=norm):
+            return certify(
+                norm,
+                A_bar,
+                vertices,
+                B_bar,
+                E_bar,
+                C_perf,
+                A,
+                B,
+                Lambda_inv,
+                res.K,
+                res.mu,
+                W_v,
+                w_scale,
             )
-        cert = certify(
-            norm,
-            A_bar,
-            vertices,
-            B_bar,
-            E_bar,
-            C_bar,
-            A,
-            B,
-            Lambda_inv,
-            res.K,
-            res.mu,
-            W_v,
-            w_scale,
+
+        res, cert, status = _solve_certified(
+            norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress
         )
-        if not cert.holds:
-            raise SynthError(
-                f"{norm} gain fails its certificate: a vertex norm^2 "
-                f"{cert.max_vertex_norm_sq:.4g} >= mu {res.mu:.4g}; the solve was inaccurate, "
-                "raise synth.W_v or rescale w_scale_N"
-            )
         for msg in cert.warnings:
             progress(f"warning ({norm}): {msg}")
         cl = np.linalg.eigvals(closed_loop_product(A, B, res.K, Lambda_inv))
         g = Group()
         g.data = {
             "K": res.K,
+            "S": S,
             "W_v": W_v,
             "W_x": np.asarray(spec.synth.W_x, dtype=float),
             "w_scale": w_scale,
@@ -114,7 +179,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         g.units = {"K": "N per Floquet-coordinate unit", "W_v": "m/N", "w_scale": "N"}
         g.attrs = {
             "mu": res.mu,
-            "status": res.status,
+            "status": status,
             "solve_time_s": res.solve_time_s,
             "lmi_min_eig": res.lmi_min_eig,
             "K_norm": float(np.linalg.norm(res.K, 2)),
@@ -124,9 +189,12 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
             "periodic_spectral_radius": cert.periodic_spectral_radius,
             "periodic_spectral_radius_open": cert.periodic_spectral_radius_open,
             "certificate_holds": cert.holds,
+            "sector_min": beta,
             "warnings": "; ".join(cert.warnings),
             "norm_definition": "||T||^2 from w_hat (w = diag(w_scale) w_hat) to "
-            "z = [C_bar x_bar; W_x Lambda x_bar (rows with W_x > 0); W_v v], Floquet coordinates",
+            "z = [C_bar x_bar; W_x L Lambda x_bar (rows with W_x > 0); W_v v], Floquet "
+            "coordinates of the law (x_bar = Lambda_inv S dz); vertices in the order of "
+            "'vertices', then (sector_min < 1) the same with sector_min * B_bar",
         }
         progress(
             f"{norm}: mu {res.mu:.4g}, ||K|| {g.attrs['K_norm']:.3g}, max vertex "

@@ -1,18 +1,41 @@
-"""The three controllers of a validation, from the synthesis artifacts (eq. 22)."""
+"""The controllers of a validation: the normal MPC, the two synthesized robust laws (eq. 22)
+from the artifacts, and a hand-made baseline.
+
+``damper`` is the obvious alternative a synthesis must beat (issue 7): a horizontal force
+``-d (rdot - rdot*_k)`` on the COM (``validate.damper_Ns_per_m``), split equally over the
+stance legs and limited in size like the robust terms (``validate.v_max_N``). It is written
+as a RobustLaw with ``Lambda_inv = I``, so every plant applies it exactly like the others.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
+from robustgait.analysis.certify import applied_periodic_spectral_radius
 from robustgait.artifacts import Artifact, read_artifact
 from robustgait.control.robust_law import RobustLaw
+from robustgait.model.invariance import generators
 from robustgait.spec import GaitSpec
 
-CONTROLLERS = ("normal", "h2", "hinf")
+CONTROLLERS = ("normal", "h2", "hinf", "damper")
+SYNTHESIZED = ("h2", "hinf")
+#: Stance legs that share the damper's force (a trot has two on the ground at every sample).
+STANCE_LEGS = 2
+
+
+def damper_gain(n: int, d_Ns_per_m: float) -> np.ndarray:
+    """G (12, n): each leg's horizontal force -d/2 times the COM's horizontal velocity error."""
+    G = np.zeros((12, n))
+    for leg in range(4):
+        G[3 * leg, 3] = G[3 * leg + 1, 4] = -d_Ns_per_m / STANCE_LEGS
+    return G
 
 
 def upstream_paths(out_dir: Path, controllers: tuple[str, ...]) -> dict[str, Path]:
-    stages = ["gait"] if controllers == ("normal",) else ["gait", "floquet", "synth"]
+    synthesized = any(c in SYNTHESIZED for c in controllers)
+    stages = ["gait", "floquet", "synth"] if synthesized else ["gait"]
     return {s: Path(out_dir) / f"{s}.h5" for s in stages}
 
 
@@ -31,11 +54,24 @@ def load_laws(
         if c == "normal":
             laws[c] = RobustLaw.zero(Z, contact)
             continue
+        if c == "damper":
+            n = Z.shape[1]
+            laws[c] = RobustLaw(
+                K=damper_gain(n, spec.validation.damper_Ns_per_m),
+                Lambda_inv=np.stack([np.eye(n)] * 2),
+                Z_star=Z,
+                contact=contact,
+                name=c,
+                v_max_N=spec.validation.v_max_N,
+            )
+            continue
         fl, syn = arts["floquet"], arts["synth"]
-        n = fl["Lambda_inv"].shape[2]
+        S = fl["S"]
+        n = S.shape[1]
         laws[c] = RobustLaw(
             K=syn.group(c).data["K"],
             Lambda_inv=fl["Lambda_inv"],
+            S=None if S.shape[0] == n and np.allclose(S, np.eye(n)) else S,
             Z_star=Z[:, :n],
             contact=contact,
             position_feedback=spec.validation.position_feedback,
@@ -43,3 +79,24 @@ def load_laws(
             v_max_N=spec.validation.v_max_N,
         )
     return laws, arts
+
+
+def applied_gains(law: RobustLaw) -> np.ndarray:
+    """G_k (M, 12, n): the linear map from z - z*_k to the term the law applies at sample k,
+    read off the law itself (masks and stance legs included, the size limit excluded: it is
+    the law's linear region). Certifying this, not the synthesized K, certifies the law as
+    applied (DESIGN trap 23)."""
+    M, n = law.M, law.n
+    G = np.zeros((M, 12, n))
+    eye = np.eye(n)
+    for k in range(M):
+        stance = np.repeat(law.contact[k], 3)[:, None]
+        G[k] = stance * np.stack([law.raw(k, law.Z_star[k] + eye[j]) for j in range(n)], axis=1)
+    return G
+
+
+def applied_spectral_radius(law: RobustLaw, A: np.ndarray, B: np.ndarray, invariant: bool) -> float:
+    """rho of prod_k (A_k + B_k G_k) for the law as applied (A, B from ``linearize.h5``); for a
+    translation-invariant loop the two neutral translation multipliers are quotiented out."""
+    T = generators(law.n) if invariant else None
+    return applied_periodic_spectral_radius(A, B, applied_gains(law), T)
