@@ -138,15 +138,35 @@ def validate(
     scenario: Annotated[str, typer.Option("--scenario", help="a [scenarios.NAME] of the spec")],
     plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
     controller: Annotated[
-        str, typer.Option("--controller", help="normal, h2, hinf or all")
+        str, typer.Option("--controller", help="a controller of validation.laws, or all")
     ] = "all",
     sweep: Annotated[
         str | None, typer.Option("--sweep", help="'peak': largest survivable push per axis")
     ] = None,
     trials: Annotated[
-        int | None, typer.Option("--trials", help="seeded trials per controller (random_force)")
+        int | None,
+        typer.Option("--trials", help="paired seeded trials per controller (a campaign)"),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="first seed of a trial batch")] = 0,
+    seed: Annotated[int, typer.Option("--seed", help="first seed of a campaign")] = 0,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="campaign processes (default: all cores)")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    ] = None,
+    cluster: Annotated[
+        str | None, typer.Option("--cluster", help="'local': start a Dask LocalCluster")
+    ] = None,
+    calibrate: Annotated[
+        bool,
+        typer.Option("--calibrate", help="bisect the magnitude to 20-60 % normal-MPC success"),
+    ] = False,
+    calibrate_trials: Annotated[
+        int, typer.Option("--calibrate-trials", help="seeds per calibration magnitude")
+    ] = 10,
+    model: Annotated[
+        Path | None, typer.Option("--model", help="another A1 MJCF with our names (a1)")
+    ] = None,
     video: Annotated[
         Path | None, typer.Option("--video", help="render an mp4 per controller (a1)")
     ] = None,
@@ -158,15 +178,18 @@ def validate(
     from robustgait.errors import user_errors
     from robustgait.pipeline import default_out_dir
     from robustgait.plots.validation import validation_plots
-    from robustgait.stages.validate import run_validate
+    from robustgait.stages.validate import CampaignOptions, run_validate
+    from robustgait.validation.laws import CONTROLLERS
 
     s = _load(spec, set_, [])
     folder = out_dir or default_out_dir(s)
     if plant not in ("srb", "a1"):
         _fail(f"--plant {plant}: choose srb (template) or a1 (full-order MuJoCo)")
-    names = ("normal", "h2", "hinf") if controller == "all" else (controller,)
-    if any(n not in ("normal", "h2", "hinf") for n in names):
-        _fail(f"--controller {controller}: choose normal, h2, hinf or all")
+    names = tuple(CONTROLLERS) if controller == "all" else (controller,)
+    if any(n not in CONTROLLERS for n in names):
+        _fail(f"--controller {controller}: choose {', '.join(CONTROLLERS)} or all")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: need at least one worker")
     if video is not None:
         from robustgait.sim.video import check_video_writer
 
@@ -174,9 +197,17 @@ def validate(
             check_video_writer(video)
         except user_errors() as exc:
             _fail(str(exc))
+    opts = CampaignOptions(
+        workers=workers,
+        scheduler=scheduler,
+        cluster=cluster,
+        calibrate=calibrate,
+        calibrate_trials=calibrate_trials,
+        model_path=None if model is None else str(model),
+    )
     try:
         with _progress_bar() as bar:
-            task = bar.add_task("trials", total=None, visible=trials is not None)
+            tracker = _CampaignProgress(bar, names)
             path, root = run_validate(
                 s,
                 folder,
@@ -190,7 +221,8 @@ def validate(
                 video=video,
                 viewer=viewer,
                 progress=_progress,
-                on_trial=lambda d, n: bar.update(task, completed=d, total=n),
+                on_trial=tracker,
+                campaign=opts,
             )
     except user_errors() as exc:
         _fail(str(exc))
@@ -199,13 +231,47 @@ def validate(
     out.print(f"wrote {path}")
 
 
+class _CampaignProgress:
+    """A rich bar per campaign phase: ETA and the running success of each controller."""
+
+    def __init__(self, bar, names: tuple[str, ...]) -> None:
+        self.bar, self.names = bar, names
+        self.tasks: dict[str, int] = {}
+
+    def __call__(self, label, rec, records, total) -> None:
+        done = [r for r in records.values() if r.controller in self.names]
+        if rec is None:  # (re)start: the records on disk are not this run's speed
+            total = total or len(done) + 1
+            if label in self.tasks:
+                self.bar.reset(self.tasks[label], total=total, completed=len(done))
+            else:
+                self.tasks[label] = self.bar.add_task(label, total=total, completed=len(done))
+        rates = []
+        for n in self.names:
+            mine = [r.survived for r in done if r.controller == n]
+            if mine:
+                rates.append(f"{n} {sum(mine)}/{len(mine)}")
+        task = self.tasks[label]
+        self.bar.update(
+            task, completed=len(done), description=f"{label}: {' '.join(rates) or 'starting'}"
+        )
+
+
 def _progress_bar():
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     return Progress(
         "[progress.description]{task.description}",
         BarColumn(),
         MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        "ETA",
         TimeRemainingColumn(),
         console=err,
         transient=True,

@@ -12,6 +12,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from robustgait.artifacts import ArtifactError
     from robustgait.control.mpc import MPCError
     from robustgait.control.wbc import WBCConfigError
+    from robustgait.model.a1_names import ModelNameError
     from robustgait.sim.a1 import ModelConfigError
     from robustgait.sim.layered import LayeredConfigError
     from robustgait.sim.terrain import TerrainConfigError
@@ -21,6 +22,8 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from robustgait.stages.synth import SynthError
     from robustgait.stages.validate import ValidateError
     from robustgait.validation.a1 import A1TrialError
+    from robustgait.validation.executors import ExecutorError
+    from robustgait.validation.records import CampaignMismatch
 
     return (
         SpecError,
@@ -39,4 +42,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
         VideoError,
         ViewerError,
         A1TrialError,
+        ModelNameError,
+        ExecutorError,
+        CampaignMismatch,
     )

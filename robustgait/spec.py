@@ -224,9 +224,21 @@ class Scenario(_Frozen):
     terrain: bool = Field(False, description="rough terrain of random blocks, A1 only")
     terrain_block_height_m: float = Field(0.05, gt=0, description="block height (m)")
     terrain_length_m: float = Field(30.0, gt=0, description="terrain length (m)")
+    force_start_s: float | None = Field(
+        None,
+        ge=0,
+        description="no disturbance force acts before this time (s); default (unset): when "
+        "every controller is fully on, a1.law_start_s + a1.law_ramp_s on the A1 and 0 on the "
+        "template (its robust law is on from t = 0); issue 8, trap 26",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
+        for name in sorted(self.model_fields_set):
+            kinds = _KIND_FIELDS.get(name)
+            if kinds is not None and self.kind not in kinds:
+                hint = _RIGHT_FIELD.get((self.kind, name), "remove it")
+                raise ValueError(f"'{name}' does not apply to a {self.kind} scenario; {hint}")
         if self.kind == "push":
             if self.end_s <= self.start_s:
                 raise ValueError(f"push starts at {self.start_s} s but ends at {self.end_s} s")
@@ -237,6 +249,24 @@ class Scenario(_Frozen):
         if self.kind == "random_force" and self.max_N <= 0:
             raise ValueError("random_force needs max_N > 0")
         return self
+
+
+# Fields that only some scenario kinds read (all others apply to every kind); setting one
+# on another kind would be silently ignored, so the spec refuses it (issue 7).
+_KIND_FIELDS: dict[str, tuple[str, ...]] = {
+    "axis": ("push",),
+    "peak_N": ("push",),
+    "start_s": ("push",),
+    "end_s": ("push",),
+    "max_N": ("random_force",),
+    "correlation_time_s": ("random_force",),
+}
+_RIGHT_FIELD: dict[tuple[str, str], str] = {
+    ("random_force", "peak_N"): "the random force's magnitude is max_N",
+    ("push", "max_N"): "the push's magnitude is peak_N",
+    ("random_force", "start_s"): "the force's start time is force_start_s",
+    ("none", "start_s"): "the force's start time is force_start_s",
+}
 
 
 class Failure(_Frozen):

@@ -38,7 +38,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from robustgait.sim.a1 import JOINT_NAMES, LEGS
+from robustgait.model.a1_names import JOINT_NAMES, LEGS
 
 __all__ = [
     "BACKENDS",

@@ -8,6 +8,10 @@ from robustgait.artifacts import Group
 
 
 def validation_plots(path: Path, root: Group) -> list[Path]:
+    if root.attrs["mode"] == "trials":
+        from robustgait.plots.campaign import campaign_plots
+
+        return campaign_plots(path, root)
     if root.attrs["plant"] == "srb":
         from robustgait.plots.template import template_plots
 

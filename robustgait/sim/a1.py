@@ -30,10 +30,12 @@ Collision design (facts §6, §9 quirk; DESIGN trap 13):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from robustgait.model.a1_names import JOINT_NAMES, LEGS, ModelNameError, check_a1_names
 from robustgait.sim.terrain import BlockTerrain, blocks_mjcf, generate_blocks
 
 __all__ = [
@@ -47,14 +49,9 @@ __all__ = [
     "foot_forces_world",
     "ground_contacts",
     "load_model",
+    "load_scene",
 ]
 
-LEGS: tuple[str, str, str, str] = ("FR", "FL", "RR", "RL")
-"""Leg order of bodies, joints, actuators, stance masks and force arrays (facts §1)."""
-
-JOINT_NAMES: tuple[str, ...] = tuple(
-    f"{leg}_{part}_joint" for leg in LEGS for part in ("hip", "thigh", "calf")
-)
 
 # Sign of a leg's lateral (y) and longitudinal (x) offsets: right legs y < 0, front legs x > 0.
 _LEG_SIGN_Y = {"FR": -1.0, "FL": 1.0, "RR": -1.0, "RL": 1.0}
@@ -437,6 +434,69 @@ def load_model(
 ) -> mujoco.MjModel:
     """Compile the scene of :func:`a1_mjcf` with ``mujoco.MjModel.from_xml_string``."""
     return mujoco.MjModel.from_xml_string(a1_mjcf(params, terrain=terrain, payload=payload))
+
+
+def load_scene(
+    model_path: str | Path | None = None,
+    *,
+    terrain: BlockTerrain | None = None,
+    payload: Payload | None = None,
+) -> mujoco.MjModel:
+    """The scene on our own model (``model_path`` None) or on another A1 description.
+
+    Another MJCF gets the same block terrain (world boxes named ``block_NNNN``, colliding with
+    the robot only) and payload (a welded box body ``payload`` on ``trunk``) added with
+    ``mujoco.MjSpec``; it must use the names of :mod:`robustgait.model.a1_names`, checked here
+    so that a missing one is a one-line :class:`ModelNameError`.
+    """
+    if model_path is None:
+        return load_model(terrain=terrain, payload=payload)
+    path = Path(model_path)
+    if not path.is_file():
+        raise ModelNameError(f"--model {path}: no such MJCF file; pass the path of an A1 .xml")
+    try:
+        mspec = mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
+        raise ModelNameError(f"--model {path}: not a loadable MJCF ({first})") from None
+    if mspec.body("trunk") is None:
+        raise ModelNameError(
+            f"{path} has no body named 'trunk'; rename it in the MJCF or use a model with the "
+            "A1 names (robustgait.model.a1_names)"
+        )
+    if terrain is not None:
+        blocks = generate_blocks(terrain)
+        for i, (c, h) in enumerate(zip(blocks.centre_m, blocks.half_size_m, strict=True)):
+            mspec.worldbody.add_geom(
+                name=f"block_{i:04d}",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                pos=c.tolist(),
+                size=h.tolist(),
+                contype=0,
+                conaffinity=1,
+            )
+    if payload is not None and payload.mass_kg > 0:
+        body = mspec.body("trunk").add_body(
+            name="payload",
+            pos=list(payload.pos_m),
+            mass=payload.mass_kg,
+            inertia=list(payload.diag_inertia_kgm2),
+            explicitinertial=True,
+        )
+        body.add_geom(
+            name="payload",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=list(payload.half_size_m),
+            contype=0,
+            conaffinity=0,
+            mass=0.0,
+        )
+    try:
+        model = mspec.compile()
+    except ValueError as exc:
+        raise ModelNameError(f"--model {path}: does not compile ({exc})") from None
+    check_a1_names(model, str(path))
+    return model
 
 
 def _robot_geom_mask(model: mujoco.MjModel) -> np.ndarray:

@@ -69,12 +69,41 @@ class RandomForce:
         return self.grid[i].copy()
 
 
-def make_disturbance(sc: Scenario, peak_N: float | None = None) -> Disturbance:
-    """The scenario's force; ``peak_N`` overrides the push peak or the random magnitude."""
+@dataclass(frozen=True)
+class Gated:
+    """``force`` switched off before ``start_s`` (a fair start: no force before every
+    controller is fully on, trap 26); from ``start_s`` on it is ``force`` unchanged."""
+
+    force: Disturbance
+    start_s: float
+
+    def __call__(self, t_s: float) -> np.ndarray:
+        if t_s < self.start_s:
+            return np.zeros(3)
+        return self.force(t_s)
+
+
+def force_start_s(sc: Scenario, law_on_s: float) -> float:
+    """When the scenario's force may start: ``sc.force_start_s``, or by default ``law_on_s``,
+    the time from which every controller is fully on."""
+    return law_on_s if sc.force_start_s is None else sc.force_start_s
+
+
+def make_disturbance(
+    sc: Scenario, peak_N: float | None = None, law_on_s: float = 0.0
+) -> Disturbance:
+    """The scenario's force; ``peak_N`` overrides the push peak or the random magnitude.
+
+    ``law_on_s`` is when the plant's robust law is fully on (the A1: ``a1.law_start_s`` +
+    ``a1.law_ramp_s``; the template: 0); no force acts before :func:`force_start_s`.
+    """
     if sc.kind == "push":
         peak = sc.peak_N if peak_N is None else peak_N
-        return HalfSinePush(_AXIS[sc.axis], peak, sc.start_s, sc.end_s)
-    if sc.kind == "random_force":
+        force: Disturbance = HalfSinePush(_AXIS[sc.axis], peak, sc.start_s, sc.end_s)
+    elif sc.kind == "random_force":
         mag = sc.max_N if peak_N is None else peak_N
-        return RandomForce(mag, sc.correlation_time_s, sc.duration_s, sc.seed)
-    return NoForce()
+        force = RandomForce(mag, sc.correlation_time_s, sc.duration_s, sc.seed)
+    else:
+        return NoForce()
+    start = force_start_s(sc, law_on_s)
+    return force if start <= 0.0 else Gated(force, start)

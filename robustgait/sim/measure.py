@@ -26,9 +26,19 @@ import math
 import mujoco
 import numpy as np
 
-from robustgait.sim.a1 import LEGS
+from robustgait.model.a1_names import LEGS, check_a1_names
 
-__all__ = ["SRBMeasure", "rpy_of_matrix"]
+__all__ = ["FALL_PENETRATION_TOL_M", "FOOT_ZONE_M", "SRBMeasure", "rpy_of_matrix"]
+
+# The fall criterion's tolerances (DESIGN trap 28), used by SRBMeasure.ground_touches:
+FALL_PENETRATION_TOL_M = 1e-3
+"""A non-foot contact counts only when its geoms interpenetrate by more than this
+(``contact.dist < -tol``): contacts MuJoCo creates inside a geom margin (dist >= 0) or a
+grazing touch are not a fall."""
+FOOT_ZONE_M = 0.02
+"""A contact point within the foot radius plus this distance of a foot-sphere centre belongs to
+the foot, whatever geom carries it: a model whose lower-calf capsule reaches the foot (MuJoCo
+Menagerie's A1, soft feet sinking ~1 cm) stands on that capsule too, and is not falling."""
 
 
 def rpy_of_matrix(R: np.ndarray) -> np.ndarray:
@@ -64,6 +74,7 @@ class SRBMeasure:
 
     def __init__(self, model: mujoco.MjModel, blocks_fail: bool = True) -> None:
         self.model = model
+        check_a1_names(model)
         obj = mujoco.mjtObj
         self.trunk = mujoco.mj_name2id(model, obj.mjOBJ_BODY, "trunk")
         self.foot_sites = [mujoco.mj_name2id(model, obj.mjOBJ_SITE, f"{leg}_foot") for leg in LEGS]
@@ -160,17 +171,23 @@ class SRBMeasure:
         brushing a block's edge; the knees point backward, so a foot landing within a few
         centimetres past an edge lays its calf on the edge) count as failures only when
         ``blocks_fail`` was set on construction. The paper's criterion (§VI-B: a knee-to-toe
-        link or the trunk on the ground) was stated for flat ground.
+        link or the trunk on the ground) was stated for flat ground. Only real contacts count
+        (penetration beyond :data:`FALL_PENETRATION_TOL_M`), and none near a foot
+        (:data:`FOOT_ZONE_M`).
         """
         con = data.contact
         robot, foot = self._robot_geom, self._foot_of_geom
         stumbles = 0
+        zone = self.foot_radius_m + FOOT_ZONE_M
         for i in range(data.ncon):
             g1, g2 = int(con.geom1[i]), int(con.geom2[i])
             if robot[g1] == robot[g2]:
                 continue
             g_robot, g_world = (g1, g2) if robot[g1] else (g2, g1)
-            if foot[g_robot] >= 0:
+            if foot[g_robot] >= 0 or con.dist[i] >= -FALL_PENETRATION_TOL_M:
+                continue
+            d = data.site_xpos[self.foot_sites] - con.pos[i]
+            if float(np.min(np.einsum("ij,ij->i", d, d))) <= zone * zone:
                 continue
             if self._calf_geom[g_robot] and self._block_geom[g_world] and not self.blocks_fail:
                 stumbles += 1

@@ -33,7 +33,7 @@ import numpy as np
 
 from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
-from robustgait.sim.a1 import LEGS, Payload, load_model
+from robustgait.sim.a1 import LEGS, Payload, load_scene
 from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.layered import (
     CONTACT_FORCE_MIN_N,
@@ -44,7 +44,7 @@ from robustgait.sim.layered import (
 )
 from robustgait.sim.terrain import BlockTerrain
 from robustgait.spec import GaitSpec, Scenario
-from robustgait.validation.metrics import recovery_time_s
+from robustgait.validation.metrics import force_transmission, recovery_time_s
 from robustgait.validation.trial import Outcome, TrialLog
 
 __all__ = ["A1TrialError", "build_scene", "force_transmission", "run_a1_trial"]
@@ -56,63 +56,17 @@ class A1TrialError(ValueError):
     """A trial request that cannot run (the message names the argument and the fix)."""
 
 
-def build_scene(scenario: Scenario) -> mujoco.MjModel:
-    """The MuJoCo scene of a scenario: flat or seeded block terrain, optional payload."""
+def build_scene(scenario: Scenario, model_path: str | Path | None = None) -> mujoco.MjModel:
+    """The MuJoCo scene of a scenario (flat or seeded blocks, optional payload) on our A1 or
+    on the MJCF at ``model_path`` (:func:`robustgait.sim.a1.load_scene`)."""
+    sc = scenario
     terrain = (
-        BlockTerrain(
-            length_m=scenario.terrain_length_m,
-            block_height_m=scenario.terrain_block_height_m,
-            seed=scenario.seed,
-        )
-        if scenario.terrain
+        BlockTerrain(sc.terrain_length_m, block_height_m=sc.terrain_block_height_m, seed=sc.seed)
+        if sc.terrain
         else None
     )
-    payload = Payload(mass_kg=scenario.payload_kg) if scenario.payload_kg > 0 else None
-    return load_model(terrain=terrain, payload=payload)
-
-
-def _slope(desired: np.ndarray, realized: np.ndarray) -> float:
-    """Least-squares slope of realized on desired (with intercept); nan if desired is constant."""
-    d = desired - desired.mean()
-    den = float(d @ d)
-    if den <= 0.0 or d.size < 2:
-        return float("nan")
-    return float(d @ (realized - realized.mean())) / den
-
-
-def force_transmission(
-    f_des: np.ndarray, f_real: np.ndarray, stance: np.ndarray, M: int
-) -> dict[str, float]:
-    """How much of f_des reaches the ground (trap 20), per axis x, y, z.
-
-    ``raw``: slope of the realized stance forces regressed on the desired ones over the run.
-    ``detrended``: the same after subtracting each leg's mean per gait phase (k mod M), i.e.
-    the slope of the departures from the periodic pattern, the part a disturbance and the
-    robust term create (the raw slope is dominated by the gait's own force pattern).
-
-    Parameters
-    ----------
-    f_des, f_real : (n, 4, 3)
-        Desired and realized forces per MPC sample (N).
-    stance : (n, 4) bool
-        Scheduled stance legs.
-    M : int
-        Gait period (samples).
-    """
-    out: dict[str, float] = {}
-    n = f_des.shape[0]
-    phase = np.arange(n) % M
-    dd = np.zeros_like(f_des)
-    dr = np.zeros_like(f_real)
-    for p in range(M):
-        rows = phase == p
-        if rows.any():
-            dd[rows] = f_des[rows] - f_des[rows].mean(axis=0)
-            dr[rows] = f_real[rows] - f_real[rows].mean(axis=0)
-    for a, name in enumerate("xyz"):
-        out[f"raw_{name}"] = _slope(f_des[stance][:, a], f_real[stance][:, a])
-        out[f"detrended_{name}"] = _slope(dd[stance][:, a], dr[stance][:, a])
-    return out
+    payload = Payload(mass_kg=sc.payload_kg) if sc.payload_kg > 0 else None
+    return load_scene(model_path, terrain=terrain, payload=payload)
 
 
 class _Recorder:
@@ -235,6 +189,7 @@ def run_a1_trial(
     progress: Callable[[float], None] | None = None,
     config: LayeredConfig | None = None,
     duration_s: float | None = None,
+    model_path: str | Path | None = None,
 ) -> TrialLog:
     """One closed-loop run of the layered controller on the A1 with ``law`` (K = 0: normal).
 
@@ -259,6 +214,8 @@ def run_a1_trial(
         Design choices of the layered loop (defaults documented there).
     duration_s : float, optional
         Simulate this long instead of ``scenario.duration_s`` (tests, benchmarks).
+    model_path : str or Path, optional
+        Another A1 description (MJCF with the names of :mod:`robustgait.model.a1_names`).
 
     Returns
     -------
@@ -292,10 +249,11 @@ def run_a1_trial(
         from robustgait.sim.video import open_viewer
 
         open_viewer_fn = open_viewer
-    model = build_scene(scenario)
+    model = build_scene(scenario, model_path)
     if config is None:
         config = layered_config_from_spec(spec)
-    loop = LayeredLoop(spec, law, model, make_disturbance(scenario, peak_N), config)
+    force = make_disturbance(scenario, peak_N, config.law_start_s + config.law_ramp_s)
+    loop = LayeredLoop(spec, law, model, force, config)
     if video is not None:
         recorder_video = VideoRecorder(model, Path(video))
     if viewer:

@@ -1,22 +1,39 @@
-"""Campaigns on the template: single runs, robustness-margin sweeps and seeded trial batches.
+"""Campaigns: paired seeded trials on either plant (resumable), their calibration, and the
+template's robustness-margin sweeps.
 
-Sweeps and batches run in a process pool over the machine's cores. Each task builds its own
+A trial campaign runs every controller of ``validation.laws.CONTROLLERS`` (or the ones asked
+for) on the same seeds (a paired design). :func:`run_campaign` loads the records already in
+the campaign's :class:`~robustgait.validation.records.RecordStore`, hands the missing
+(controller, seed) tasks to an executor (:mod:`robustgait.validation.executors`), which calls
+the one trial function :func:`~robustgait.validation.runner.run_trial`, and appends each
+returned record once. :func:`calibrate` bisects the magnitude (force, or block height) until
+the normal MPC's success lies in a band (default 20-60 %, trap 26), each evaluation a small
+resumable campaign of its own.
+
+Margin sweeps run in a process pool over the machine's cores; each task builds its own
 template loop, so tasks share nothing but their (picklable) inputs.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.spec import GaitSpec, Scenario
+from robustgait.spec import GaitSpec, Scenario, spec_sha256
+from robustgait.validation.executors import Executor
 from robustgait.validation.metrics import bisect_margin
+from robustgait.validation.records import RecordStore
+from robustgait.validation.runner import TrialRecord, TrialTask, magnitude_field, run_trial
 from robustgait.validation.srb import run_srb_trial
+from robustgait.validation.stats import success
 
 MARGIN_TOL_N = 2.0  # issue 3: bisection to +-2 N
 
@@ -27,16 +44,6 @@ class MarginResult:
     axis: str
     margin_N: float
     evaluations: list[tuple[float, bool]]
-
-
-@dataclass(frozen=True)
-class TrialOutcome:
-    controller: str
-    seed: int
-    survived: bool
-    failure_time_s: float
-    failure_reason: str
-    max_abs_y_m: float
 
 
 def workers() -> int:
@@ -76,35 +83,193 @@ def margin_sweep(
     return sorted(out, key=lambda r: order[(r.controller, r.axis)])
 
 
-def _trial_task(
-    spec: GaitSpec, scenario: Scenario, law: RobustLaw, z0: np.ndarray, seed: int
-) -> TrialOutcome:
-    sc = scenario.model_copy(update={"seed": seed})
-    log = run_srb_trial(spec, sc, law, z0)
-    a = log.attrs
-    return TrialOutcome(
-        law.name,
-        seed,
-        bool(a["survived"]),
-        float(a["failure_time_s"]),
-        a["failure_reason"],
-        float(a["max_abs_y_m"]),
-    )
+# ---------------------------------------------------------------------------------------
+# Paired trial campaigns
+CALIBRATION_BAND = (0.2, 0.6)  # the normal MPC's success band of a calibrated campaign
+CALIBRATION_MAX_EVALS = 8  # magnitudes tried at most by one calibration
+CALIBRATION_MAX_DOUBLINGS = 3  # an easy paper magnitude is doubled at most this often
+RESOLUTION = {"max_N": 0.5, "peak_N": 0.5, "terrain_block_height_m": 5e-4}  # bisection stop
+
+OnRecord = Callable[[TrialRecord | None, dict[tuple[str, int], TrialRecord]], None]
 
 
-def trial_batch(
-    spec: GaitSpec,
-    scenario: Scenario,
-    laws: dict[str, RobustLaw],
-    z0: np.ndarray,
-    seeds: list[int],
-) -> Iterator[TrialOutcome]:
-    """Seeded trials for every controller (paired: the same seeds for each), as completed."""
-    with ProcessPoolExecutor(max_workers=workers()) as pool:
-        futs = [
-            pool.submit(_trial_task, spec, scenario, law, z0, s)
-            for s in seeds
-            for law in laws.values()
+@dataclass(frozen=True)
+class Plan:
+    """One campaign: who runs which seeds at which magnitude, on which plant and model."""
+
+    spec: GaitSpec
+    plant: str
+    scenario_name: str
+    laws: dict[str, RobustLaw]
+    z0: np.ndarray
+    seeds: list[int]
+    magnitude: float
+    model_path: str | None = None
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.spec.scenario(self.scenario_name)
+
+    def key(self) -> dict[str, object]:
+        """What a campaign folder's records belong to (:class:`RecordStore`)."""
+        model_sha = (
+            hashlib.sha256(Path(self.model_path).read_bytes()).hexdigest()
+            if self.model_path
+            else "robustgait.sim.a1"
+        )
+        return {
+            "spec_sha256": spec_sha256(self.spec),
+            "plant": self.plant,
+            "scenario": self.scenario_name,
+            "magnitude_field": magnitude_field(self.scenario),
+            "magnitude": self.magnitude,
+            "model_sha256": model_sha,
+        }
+
+    def tasks(self) -> list[TrialTask]:
+        """Seed-major order, so a partial campaign is as paired as it can be."""
+        return [
+            TrialTask(
+                self.spec,
+                self.plant,
+                self.scenario_name,
+                name,
+                seed,
+                self.magnitude,
+                law,
+                self.z0,
+                self.model_path,
+            )
+            for seed in self.seeds
+            for name, law in self.laws.items()
         ]
-        for f in as_completed(futs):
-            yield f.result()
+
+
+def _task_key(plan_tag: str) -> Callable[[TrialTask], str]:
+    return lambda t: f"trial-{plan_tag}-{t.controller}-s{t.seed}"
+
+
+def run_campaign(
+    plan: Plan,
+    store: RecordStore,
+    executor: Executor,
+    on_record: OnRecord = lambda _r, _all: None,
+) -> dict[tuple[str, int], TrialRecord]:
+    """Run the plan's missing trials; return its records (old and new) keyed (controller, seed).
+
+    A record that comes back twice (a retried task whose first attempt also finished) is
+    stored and counted once.
+    """
+    results = store.load()
+    wanted = {t.key for t in plan.tasks()}
+    on_record(None, results)
+    todo = [t for t in plan.tasks() if t.key not in results]
+    tag = hashlib.sha256(json.dumps(plan.key(), sort_keys=True).encode()).hexdigest()[:10]
+    for rec in executor.map_unordered(run_trial, todo, _task_key(tag)):
+        if rec.key in results:
+            continue
+        store.append(rec)
+        results[rec.key] = rec
+        on_record(rec, results)
+    return {k: v for k, v in results.items() if k in wanted}
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Where the normal MPC's success falls in ``band``: the evaluations of the bisection."""
+
+    field: str
+    paper_magnitude: float
+    magnitude: float
+    rate: float
+    in_band: bool
+    band: tuple[float, float]
+    seeds: list[int]
+    evaluations: list[tuple[float, int, int]] = field(default_factory=list)  # (mag, k, n)
+
+    @classmethod
+    def from_json(cls, text: str) -> Calibration:
+        d = json.loads(text)
+        d["band"] = tuple(d["band"])
+        d["evaluations"] = [tuple(e) for e in d["evaluations"]]
+        return cls(**d)
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "field": self.field,
+                "paper_magnitude": self.paper_magnitude,
+                "magnitude": self.magnitude,
+                "rate": self.rate,
+                "in_band": self.in_band,
+                "band": list(self.band),
+                "seeds": self.seeds,
+                "evaluations": [list(e) for e in self.evaluations],
+            },
+            sort_keys=True,
+        )
+
+
+def calibrate(
+    plan: Plan,
+    folder: Path,
+    executor: Executor,
+    band: tuple[float, float] = CALIBRATION_BAND,
+    on_eval: Callable[[float, int, int], None] = lambda _m, _k, _n: None,
+    on_record: OnRecord = lambda _r, _all: None,
+) -> Calibration:
+    """Seeded bisection of the magnitude for the normal MPC's success in ``band``.
+
+    ``plan`` gives the normal law (``plan.laws['normal']``), the calibration seeds and the
+    paper's magnitude (``plan.magnitude``). Success falls with the magnitude: from the paper's
+    value, a rate above the band doubles it (at most 3 times), a rate below bisects
+    [0, paper]; it stops inside the band, at the resolution (0.5 N, 0.5 mm) or after 8
+    magnitudes, and returns the magnitude whose rate was closest to the band's centre. Each
+    magnitude is a resumable campaign in ``folder/m<magnitude>``.
+    """
+    sc_field = magnitude_field(plan.scenario)
+    res = RESOLUTION[sc_field]
+    normal = {"normal": plan.laws["normal"]}
+    lo_band, hi_band = band
+    centre = 0.5 * (lo_band + hi_band)
+    evals: list[tuple[float, int, int]] = []
+
+    def rate_at(m: float) -> float:
+        p = Plan(
+            plan.spec, plan.plant, plan.scenario_name, normal, plan.z0, plan.seeds, m,
+            plan.model_path,
+        )
+        store = RecordStore(Path(folder) / f"m{m:.6g}", p.key())
+        recs = run_campaign(p, store, executor, on_record)
+        s = success(r.survived for r in recs.values())
+        evals.append((m, s.k, s.n))
+        on_eval(m, s.k, s.n)
+        return s.rate
+
+    paper = plan.magnitude
+    m, r = paper, rate_at(paper)
+    lo, hi = 0.0, paper
+    doublings = 0
+    while not lo_band <= r <= hi_band and len(evals) < CALIBRATION_MAX_EVALS:
+        if r > hi_band:
+            if m >= hi:  # easier than the band even at the top of the bracket: go higher
+                if doublings >= CALIBRATION_MAX_DOUBLINGS:
+                    break
+                doublings += 1
+                lo, hi = m, 2.0 * m
+                m = hi
+            else:
+                lo = m
+                m = 0.5 * (lo + hi)
+        else:
+            hi = m
+            m = 0.5 * (lo + hi)
+        m = round(m / res) * res
+        if hi - lo < 2 * res or any(abs(m - e[0]) < 0.5 * res for e in evals):
+            break
+        r = rate_at(m)
+    best = min(evals, key=lambda e: (abs(e[1] / e[2] - centre), e[0]))
+    rate = best[1] / best[2]
+    return Calibration(
+        sc_field, paper, best[0], rate, lo_band <= rate <= hi_band, band, list(plan.seeds), evals
+    )

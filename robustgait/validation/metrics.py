@@ -1,4 +1,5 @@
-"""Numbers a validation reports: drift, recovery time, success intervals, force margins."""
+"""Numbers a validation reports: drift, recovery time, success intervals, force margins and
+force transmission (trap 20)."""
 
 from __future__ import annotations
 
@@ -60,3 +61,47 @@ def bisect_margin(
         else:
             hi = mid
     return 0.5 * (lo + hi), evals
+
+
+def _slope(desired: np.ndarray, realized: np.ndarray) -> float:
+    """Least-squares slope of realized on desired (with intercept); nan if desired is constant."""
+    d = desired - desired.mean()
+    den = float(d @ d)
+    if den <= 0.0 or d.size < 2:
+        return float("nan")
+    return float(d @ (realized - realized.mean())) / den
+
+
+def force_transmission(
+    f_des: np.ndarray, f_real: np.ndarray, stance: np.ndarray, M: int
+) -> dict[str, float]:
+    """How much of f_des reaches the ground (trap 20), per axis x, y, z.
+
+    ``raw``: slope of the realized stance forces regressed on the desired ones over the run.
+    ``detrended``: the same after subtracting each leg's mean per gait phase (k mod M), i.e.
+    the slope of the departures from the periodic pattern, the part a disturbance and the
+    robust term create (the raw slope is dominated by the gait's own force pattern).
+
+    Parameters
+    ----------
+    f_des, f_real : (n, 4, 3)
+        Desired and realized forces per MPC sample (N).
+    stance : (n, 4) bool
+        Scheduled stance legs.
+    M : int
+        Gait period (samples).
+    """
+    out: dict[str, float] = {}
+    n = f_des.shape[0]
+    phase = np.arange(n) % M
+    dd = np.zeros_like(f_des)
+    dr = np.zeros_like(f_real)
+    for p in range(M):
+        rows = phase == p
+        if rows.any():
+            dd[rows] = f_des[rows] - f_des[rows].mean(axis=0)
+            dr[rows] = f_real[rows] - f_real[rows].mean(axis=0)
+    for a, name in enumerate("xyz"):
+        out[f"raw_{name}"] = _slope(f_des[stance][:, a], f_real[stance][:, a])
+        out[f"detrended_{name}"] = _slope(dd[stance][:, a], dr[stance][:, a])
+    return out

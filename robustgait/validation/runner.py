@@ -1,0 +1,210 @@
+"""The one trial runner of a campaign: picklable task in, small record out.
+
+Every executor (:mod:`robustgait.validation.executors`: the local process pool, Dask) calls
+:func:`run_trial` and nothing else, so a trial's outcome depends only on its task: the same
+(spec, scenario, controller, seed, magnitude, model) gives a bit-identical record on any
+executor, worker count or run (wall time aside).
+
+What the seed picks (the same for every controller: a paired design):
+
+``random_force``
+    the force history (:class:`~robustgait.sim.disturbances.RandomForce`);
+terrain (``terrain = true``)
+    the block heightmap (:class:`~robustgait.sim.terrain.BlockTerrain`); the trial runs until
+    the robot has travelled ``terrain_length_m`` at the commanded speed
+    (``terrain_length_m / gait.speed_mps``, the paper's 30 m: 60 s at 0.5 m/s) or fails, and
+    records the distance travelled;
+``push`` (and ``payload_push``)
+    the push's gait phase: its start is delayed by a seeded uniform fraction of one gait
+    period (the run is lengthened by the same amount).
+
+The magnitude a campaign varies (:func:`magnitude_field`) is the random force's ``max_N``,
+the push's ``peak_N`` or the terrain's ``terrain_block_height_m``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from robustgait.control.robust_law import RobustLaw
+from robustgait.spec import GaitSpec, Scenario
+
+__all__ = [
+    "TrialRecord",
+    "TrialTask",
+    "magnitude_field",
+    "reason_category",
+    "run_trial",
+    "trial_scenario",
+]
+
+TRACE_EVERY = 4  # push trials keep the COM y, z trace every 4th MPC sample (40 Hz; Fig. 11)
+PUSH_PHASE_SEED_OFFSET = 0x5EED  # the push-phase generator's stream, apart from other draws
+OUTCOME_FIELDS = (
+    "controller",
+    "seed",
+    "magnitude",
+    "survived",
+    "failure_time_s",
+    "failure_reason",
+    "distance_m",
+    "simulated_s",
+    "max_abs_y_m",
+    "trace_t_s",
+    "trace_com_y_m",
+    "trace_com_z_m",
+)
+
+
+def magnitude_field(sc: Scenario) -> str:
+    """The scenario field a campaign calibrates and records as its magnitude."""
+    if sc.terrain:
+        return "terrain_block_height_m"
+    if sc.kind == "random_force":
+        return "max_N"
+    if sc.kind == "push":
+        return "peak_N"
+    raise ValueError(
+        "a scenario of kind 'none' without terrain has nothing to draw per seed; trials need "
+        "a random_force, push or terrain scenario"
+    )
+
+
+def trial_scenario(spec: GaitSpec, sc: Scenario, seed: int, magnitude: float) -> Scenario:
+    """The scenario of one trial: the seed and magnitude set, the duration of a terrain run."""
+    upd: dict[str, Any] = {"seed": seed, magnitude_field(sc): magnitude}
+    if sc.terrain:
+        upd["duration_s"] = sc.terrain_length_m / spec.gait.speed_mps
+    elif sc.kind == "push":
+        period_s = spec.gait.period_samples * spec.gait.dt_s
+        shift = float(np.random.default_rng([seed, PUSH_PHASE_SEED_OFFSET]).uniform(0, period_s))
+        upd.update(
+            start_s=sc.start_s + shift, end_s=sc.end_s + shift, duration_s=sc.duration_s + shift
+        )
+    return sc.model_copy(update=upd)
+
+
+@dataclass(frozen=True)
+class TrialTask:
+    """Everything one trial needs, picklable (sent to process-pool or Dask workers).
+
+    ``law`` is the controller's :class:`RobustLaw` (K = 0 for 'normal'); ``z0`` the template's
+    start on the orbit (``gait.h5`` ``z_aug[0]``; unused on the A1); ``model_path`` another A1
+    MJCF (None: our own model).
+    """
+
+    spec: GaitSpec
+    plant: str
+    scenario_name: str
+    controller: str
+    seed: int
+    magnitude: float
+    law: RobustLaw
+    z0: np.ndarray
+    model_path: str | None = None
+
+    @property
+    def key(self) -> tuple[str, int]:
+        return (self.controller, self.seed)
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """The outcome of one trial, as stored (one JSON file per trial).
+
+    ``distance_m``: forward distance of the COM from start to end (or failure);
+    ``trace_*``: the COM's y and z at 40 Hz, push scenarios only (Fig. 11), else empty.
+    ``wall_s`` is the only field that differs between identical runs.
+    """
+
+    controller: str
+    seed: int
+    magnitude: float
+    survived: bool
+    failure_time_s: float
+    failure_reason: str
+    distance_m: float
+    simulated_s: float
+    max_abs_y_m: float
+    wall_s: float
+    trace_t_s: list[float] = field(default_factory=list)
+    trace_com_y_m: list[float] = field(default_factory=list)
+    trace_com_z_m: list[float] = field(default_factory=list)
+
+    @property
+    def key(self) -> tuple[str, int]:
+        return (self.controller, self.seed)
+
+    def outcome(self) -> tuple:
+        """Every field but the wall time: what determinism promises to reproduce bit for bit."""
+        return tuple(_nan_safe(getattr(self, f)) for f in OUTCOME_FIELDS)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True, allow_nan=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> TrialRecord:
+        return cls(**json.loads(text))
+
+
+def _nan_safe(v: Any) -> Any:
+    """NaN compares unequal to itself; map it to a marker so outcomes compare as values."""
+    if isinstance(v, float) and math.isnan(v):
+        return "nan"
+    if isinstance(v, list):
+        return tuple(_nan_safe(x) for x in v)
+    return v
+
+
+def reason_category(reason: str) -> str:
+    """A failure reason without its numbers, for tallies ('tilt 35 deg ...' -> 'tilt # deg ...')."""
+    return re.sub(r"-?\d+(\.\d+)?", "#", reason) if reason else ""
+
+
+def run_trial(task: TrialTask) -> TrialRecord:
+    """Run one trial of ``task`` on its plant and return its record (never raises for a fall:
+    a failure is an outcome)."""
+    spec = task.spec
+    sc = trial_scenario(spec, spec.scenario(task.scenario_name), task.seed, task.magnitude)
+    wall0 = time.perf_counter()
+    if task.plant == "srb":
+        from robustgait.validation.srb import run_srb_trial
+
+        log = run_srb_trial(spec, sc, task.law, task.z0)
+        t, com = log.data["t"], log.data["x"][:, 0:3]
+        simulated = float(log.attrs["duration_s"])
+    else:
+        from robustgait.validation.a1 import run_a1_trial
+
+        log = run_a1_trial(spec, sc, task.law, model_path=task.model_path)
+        t, com = log.data["t"], log.data["com"]
+        simulated = float(log.attrs["simulated_s"])
+    wall = time.perf_counter() - wall0
+    a = log.attrs
+    trace: dict[str, list[float]] = {}
+    if sc.kind == "push" and t.size:
+        trace = {
+            "trace_t_s": t[::TRACE_EVERY].tolist(),
+            "trace_com_y_m": com[::TRACE_EVERY, 1].tolist(),
+            "trace_com_z_m": com[::TRACE_EVERY, 2].tolist(),
+        }
+    return TrialRecord(
+        controller=task.controller,
+        seed=task.seed,
+        magnitude=float(task.magnitude),
+        survived=bool(a["survived"]),
+        failure_time_s=float(a["failure_time_s"]),
+        failure_reason=str(a["failure_reason"]),
+        distance_m=float(com[-1, 0] - com[0, 0]) if t.size else 0.0,
+        simulated_s=simulated,
+        max_abs_y_m=float(a["max_abs_y_m"]),
+        wall_s=wall,
+        **trace,
+    )
