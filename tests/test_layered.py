@@ -33,7 +33,10 @@ SWING_ATOL = 1e-9  # closed-form quintic vs the general Bézier evaluation (seen
 # interval means: the residual comes from non-foot contact-free trunk dynamics being exact and
 # from the 1 ms explicit integration; 2 % of the impulse leaves room for round-off of the means.
 IMPULSE_RTOL = 0.02
-PUSH = dict(kind="push", axis="y", peak_N=30.0, start_s=1.0, end_s=2.0, duration_s=3.0)
+# force_start_s = 0: these tests check the force log itself, from t = 0 (no fair-start gate)
+PUSH = dict(
+    kind="push", axis="y", peak_N=30.0, start_s=1.0, end_s=2.0, duration_s=3.0, force_start_s=0.0
+)
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +85,9 @@ def test_flat_trot_keeps_speed_without_failure(spec, flat_log) -> None:
 
 
 def test_same_seed_same_trajectory(spec, law) -> None:
-    sc = Scenario(kind="random_force", max_N=40.0, duration_s=DETERMINISM_S, seed=3)
+    sc = Scenario(
+        kind="random_force", max_N=40.0, duration_s=DETERMINISM_S, seed=3, force_start_s=0.0
+    )
     a = run_a1_trial(spec, sc, law)
     b = run_a1_trial(spec, sc, law)
     for key in ("com", "q_joint", "f_des", "f_real", "tau", "w"):

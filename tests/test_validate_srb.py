@@ -2,11 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
-import time
 from dataclasses import replace
 
 import h5py
@@ -150,41 +145,6 @@ def test_bad_scenarios_are_one_line_errors(tmp_path, args, needle):
     assert r.exit_code == 2, r.output
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.output
-
-
-def test_interrupted_trial_batch_keeps_the_last_complete_write(pipeline):
-    """Kill a batch after its first write: the artifact on disk is whole and says so."""
-    path = pipeline / "validate" / "srb-random_force-trials.h5"
-    path.unlink(missing_ok=True)
-    exe = [
-        sys.executable,
-        "-m",
-        "robustgait",
-        "validate",
-        str(DEFAULT_SPEC),
-        "--out",
-        str(pipeline),
-        "--scenario",
-        "random_force",
-        "--trials",
-        "40",
-        "--set",
-        "scenarios.random_force.duration_s=3",
-    ]
-    proc = subprocess.Popen(
-        exe, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
-    )
-    deadline = time.time() + 120  # a first round of 3 trials takes a few seconds
-    while not path.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert path.exists()
-    with h5py.File(path) as h:
-        assert not h.attrs["complete"]
-        n = h["normal"].attrs["trials"]
-        assert 1 <= n < 40
-        assert h["h2"]["survived"].shape[0] == h["h2"].attrs["trials"]
 
 
 def test_success_plot_handles_all_and_none(tmp_path):

@@ -28,7 +28,7 @@ __all__ = ["DaskExecutor", "Executor", "ExecutorError", "ProcessExecutor", "make
 
 MAX_POOL_RESTARTS = 3  # a pool broken more often than this is a bug, not bad luck
 DASK_RETRIES = 2  # extra attempts per task after a worker loss or a task error
-SCHEDULER_TIMEOUT_S = 10.0  # waiting for --scheduler to answer
+SCHEDULER_TIMEOUT_S = 5.0  # waiting for --scheduler to answer
 
 
 class ExecutorError(RuntimeError):

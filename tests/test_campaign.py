@@ -1,0 +1,212 @@
+"""Campaigns (issue 8): statistics, kill -9 and resume, determinism across executors (process
+pool and a real Dask LocalCluster), bad input, and the fair start of forces."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+from typer.testing import CliRunner
+
+from robustgait.cli import app
+from robustgait.sim.disturbances import make_disturbance
+from robustgait.spec import Scenario
+from robustgait.validation.campaign import Plan, run_campaign
+from robustgait.validation.executors import DaskExecutor, ProcessExecutor
+from robustgait.validation.laws import CONTROLLERS, load_laws
+from robustgait.validation.records import RecordStore
+from robustgait.validation.stats import mcnemar_exact_p, paired_counts, survival_curve
+from tests.conftest import DEFAULT_SPEC
+
+TINY_S = 1.5  # simulated seconds of a template trial in these tests (~0.1 s of CPU)
+KILL_TRIALS = 8  # seeds of the killed campaign (x 3 controllers)
+
+
+def _cli(*args: str):
+    return CliRunner().invoke(app, ["validate", str(DEFAULT_SPEC), *args])
+
+
+def _one_line_error(r, needle: str) -> None:
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.output
+
+
+# ----------------------------------------------------------------------------- statistics
+@pytest.mark.parametrize(("b", "c"), [(0, 6), (3, 9), (10, 10), (1, 0), (17, 5)])
+def test_mcnemar_exact_is_the_two_sided_binomial_test(b: int, c: int) -> None:
+    assert mcnemar_exact_p(b, c) == pytest.approx(binomtest(b, b + c, 0.5).pvalue, rel=1e-12)
+
+
+def test_mcnemar_golden_values() -> None:
+    assert mcnemar_exact_p(0, 6) == 2 / 64  # every discordant pair one way: 2 * 2^-6
+    assert mcnemar_exact_p(0, 0) == 1.0
+
+
+def test_paired_counts_use_only_common_seeds() -> None:
+    rob = {0: True, 1: True, 2: False, 3: False, 4: True}
+    nor = {0: True, 1: False, 2: True, 3: False}
+    p = paired_counts("h2", rob, nor)
+    assert (p.both, p.only_robust, p.only_normal, p.neither, p.pairs) == (1, 1, 1, 1, 4)
+    assert p.mcnemar_p == 1.0
+
+
+def test_survival_curve_counts_survivors_to_the_end() -> None:
+    grid = np.array([0.0, 5.0, 10.0, 30.0])
+    curve = survival_curve(np.array([4.0, 12.0, 0.0]), np.array([False, False, True]), grid, 30.0)
+    np.testing.assert_array_equal(curve, [1.0, 2 / 3, 2 / 3, 1 / 3])
+
+
+# ----------------------------------------------------------------------------- fair start
+def test_forces_start_after_the_robust_law_is_on() -> None:
+    sc = Scenario(kind="random_force", max_N=50.0, duration_s=4.0, seed=2)
+    gated, free = make_disturbance(sc, law_on_s=1.5), make_disturbance(sc)
+    assert not any(gated(t).any() for t in np.arange(0.0, 1.5, 1e-3))
+    for t in (1.5, 2.0, 3.7):
+        np.testing.assert_array_equal(gated(t), free(t))
+    assert free(0.5).any()
+    forced = make_disturbance(sc.model_copy(update={"force_start_s": 0.0}), law_on_s=1.5)
+    np.testing.assert_array_equal(forced(0.5), free(0.5))
+
+
+def test_a_field_of_another_kind_is_refused(tmp_path) -> None:
+    r = _cli("--out", str(tmp_path), "--scenario", "random_force",
+             "--set", "scenarios.random_force.peak_N=55")  # fmt: skip
+    _one_line_error(r, "max_N")
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--scenario", "random_force", "--trials", "2", "--workers", "0"], "--workers 0"),
+        (["--scenario", "flat", "--trials", "2"], "nothing to draw per seed"),
+        (["--scenario", "terrain", "--trials", "2"], "only the A1"),
+        (
+            ["--scenario", "random_force", "--trials", "1", "--scheduler", "tcp://127.0.0.1:9"],
+            "no Dask scheduler answers",
+        ),
+        (["--scenario", "flat", "--plant", "a1", "--model", "missing.xml"], "no such MJCF"),
+    ],
+)
+def test_bad_campaign_input_is_one_line(pipeline, args, needle) -> None:
+    _one_line_error(_cli("--out", str(pipeline), *args), needle)
+
+
+def test_a_model_lacking_a_foot_site_is_one_line(pipeline, tmp_path) -> None:
+    from robustgait.sim.a1 import a1_mjcf
+
+    bad = tmp_path / "a1_renamed_foot.xml"
+    bad.write_text(a1_mjcf().replace('<site name="RL_foot"', '<site name="RL_toe"'))
+    r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "flat", "--model", str(bad))
+    _one_line_error(r, "no site named 'RL_foot'")
+
+
+# ----------------------------------------------------------------------------- resume
+def _records(folder: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in folder.glob("*.json")}
+
+
+def test_kill_minus_9_then_resume_loses_and_repeats_nothing(pipeline) -> None:
+    """SIGKILL a real campaign process mid-way; the same command then finishes it."""
+    args = [
+        "--out", str(pipeline), "--scenario", "random_force", "--trials", str(KILL_TRIALS),
+        "--workers", "1", "--set", f"scenarios.random_force.duration_s={TINY_S}",
+    ]  # fmt: skip
+    folder = pipeline / "validate" / "srb-random_force-trials"
+    art = folder.with_suffix(".h5")
+    exe = [sys.executable, "-m", "robustgait", "validate", str(DEFAULT_SPEC), *args]
+    proc = subprocess.Popen(
+        exe, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while len(_records(folder / "records")) < 4 and time.time() < deadline:
+        assert proc.poll() is None, "the campaign ended before it could be killed"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = _records(folder / "records")
+    total = KILL_TRIALS * len(CONTROLLERS)
+    assert 4 <= len(before) < total
+    with h5py.File(art) as h:  # always readable, and says it is not complete
+        assert not h.attrs["complete"] and h.attrs["trials_done"] <= len(before)
+    r = _cli(*args)
+    assert r.exit_code == 0, r.output
+    after = _records(folder / "records")
+    assert len(after) == total
+    assert {k: after[k] for k in before} == before  # finished trials were not run again
+    with h5py.File(art) as h:
+        assert h.attrs["complete"] and h.attrs["trials_done"] == total
+        assert h["done"][()].all()
+        for c in CONTROLLERS:
+            np.testing.assert_array_equal(h[c]["seeds"][()], np.arange(KILL_TRIALS))
+            assert h[c].attrs["trials"] == KILL_TRIALS
+        assert "mcnemar_p" in h["h2"]["vs_normal"].attrs
+    assert (folder.parent / "srb-random_force-trials-success.png").stat().st_size > 5_000
+
+
+# ----------------------------------------------------------------------------- executors
+def test_dask_local_cluster_equals_the_process_pool_seed_for_seed(pipeline, spec, tmp_path):
+    """Outcomes are bit-identical on a pool of 1 or 2 workers and on a 2-worker LocalCluster."""
+    sp = spec.model_copy(
+        update={
+            "scenarios": {
+                **spec.scenarios,
+                "random_force": spec.scenario("random_force").model_copy(
+                    update={"duration_s": TINY_S, "max_N": 60.0}
+                ),
+            }
+        }
+    )
+    laws, arts = load_laws(sp, pipeline, CONTROLLERS)
+    plan = Plan(sp, "srb", "random_force", laws, arts["gait"]["z_aug"][0], [3, 4, 5], 60.0)
+    outcomes = {}
+    for label, ex in (
+        ("pool1", ProcessExecutor(1)),
+        ("pool2", ProcessExecutor(2)),
+        ("dask", DaskExecutor(None, 2)),
+    ):
+        try:
+            recs = run_campaign(plan, RecordStore(tmp_path / label, plan.key()), ex)
+        finally:
+            ex.close()
+        assert len(recs) == 3 * len(CONTROLLERS)
+        outcomes[label] = {k: r.outcome() for k, r in recs.items()}
+    assert outcomes["pool1"] == outcomes["pool2"] == outcomes["dask"]
+    recs = run_campaign(plan, RecordStore(tmp_path / "dask", plan.key()), ProcessExecutor(1))
+    assert len({recs[("normal", s)].max_abs_y_m for s in plan.seeds}) == 3  # seeds differ
+    for r in recs.values():
+        assert r.survived == (r.failure_reason == "")
+
+
+def test_a_folder_of_another_campaign_is_refused(tmp_path) -> None:
+    from robustgait.validation.records import CampaignMismatch
+
+    RecordStore(tmp_path, {"magnitude": 70.0})
+    with pytest.raises(CampaignMismatch, match="magnitude"):
+        RecordStore(tmp_path, {"magnitude": 50.0})
+
+
+# ----------------------------------------------------------------------------- A1
+def test_a1_terrain_campaign_records_distance(pipeline) -> None:
+    """A tiny terrain campaign on the full-order robot: it runs length / speed seconds."""
+    length = 0.75  # m: 1.5 s at 0.5 m/s
+    r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "terrain", "--trials", "1",
+             "--controller", "normal", "--workers", "1",
+             "--set", f"scenarios.terrain.terrain_length_m={length}")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    with h5py.File(pipeline / "validate" / "a1-terrain-trials.h5") as h:
+        assert h.attrs["magnitude_field"] == "terrain_block_height_m"
+        g = h["normal"]
+        assert g["simulated_s"][0] == pytest.approx(length / 0.5, abs=2e-3)
+        assert 0.2 < g["distance_m"][0] <= length + 0.1
+        assert json.loads(h.attrs["controllers_json"]) == ["normal"]
