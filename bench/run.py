@@ -4,6 +4,7 @@
    included. Target: <= 150 us median with daqp.
 2. Wall time of each stage and of the whole `robustgait run --force` on the default gait.
    Target: <= 30 s on the 2-core machine, excluding installation.
+3. (bench/bench_campaign.py) campaign throughput and the estimated wall time of Fig. 6.
 
 The machine is shared and noisy: read medians and ratios from one run.
 """
@@ -90,3 +91,7 @@ if __name__ == "__main__":
     if wbc.is_file():
         print()
         subprocess.run([sys.executable, str(wbc)], check=False)
+    campaign = ROOT / "bench" / "bench_campaign.py"
+    if campaign.is_file():
+        print()
+        subprocess.run([sys.executable, str(campaign)], check=False)

@@ -210,3 +210,26 @@ def test_a1_terrain_campaign_records_distance(pipeline) -> None:
         assert g["simulated_s"][0] == pytest.approx(length / 0.5, abs=2e-3)
         assert 0.2 < g["distance_m"][0] <= length + 0.1
         assert json.loads(h.attrs["controllers_json"]) == ["normal"]
+
+
+def _dies_once(task: tuple[str, int]) -> int:
+    """A task whose first attempt at i = 2 kills its worker process (a lost worker)."""
+    marker, i = Path(task[0]), task[1]
+    if i == 2 and not marker.exists():
+        marker.touch()
+        os._exit(1)
+    time.sleep(0.05)
+    return i
+
+
+@pytest.mark.parametrize("kind", ["pool", "dask"])
+def test_a_lost_worker_is_retried_and_counted_once(tmp_path, kind: str) -> None:
+    ex = ProcessExecutor(2) if kind == "pool" else DaskExecutor(None, 2)
+    marker = tmp_path / "died"
+    try:
+        got = list(ex.map_unordered(_dies_once, [(str(marker), i) for i in range(6)],
+                                    key=lambda t: f"dies-once-{t[1]}"))  # fmt: skip
+    finally:
+        ex.close()
+    assert marker.exists()  # a worker really died
+    assert sorted(got) == list(range(6))
