@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.spec import GaitSpec, Scenario, spec_sha256
+from robustgait.spec import GaitSpec, Scenario, canonical_json
 from robustgait.validation.executors import Executor
 from robustgait.validation.metrics import bisect_margin
 from robustgait.validation.records import RecordStore
@@ -117,8 +117,12 @@ class Plan:
             if self.model_path
             else "robustgait.sim.a1"
         )
+        data = json.loads(canonical_json(self.spec))
+        data["scenarios"] = {self.scenario_name: data["scenarios"][self.scenario_name]}
+        spec_json = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return {
-            "spec_sha256": spec_sha256(self.spec),
+            # the resolved spec without the other scenarios: adding one resumes, not restarts
+            "spec_sha256": hashlib.sha256(spec_json.encode()).hexdigest(),
             "plant": self.plant,
             "scenario": self.scenario_name,
             "magnitude_field": magnitude_field(self.scenario),

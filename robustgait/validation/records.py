@@ -11,10 +11,11 @@ into place (and the folder fsync'ed): a record file either exists whole or not a
 record. Resuming is automatic: rerunning the same command loads the records present and runs
 only the missing (controller, seed) pairs, so no finished trial is repeated.
 
-The campaign key (resolved spec hash, plant, scenario, magnitude, model file hash) is written
-once; a folder whose key differs is refused rather than mixed (a different spec or magnitude
-is a different campaign). The number of trials and the executor are not part of the key: a
-campaign can be extended with a larger ``--trials`` or resumed on another executor.
+The campaign key (hash of the resolved spec without the other scenarios, plant, scenario,
+magnitude, model file hash) is written once; a folder whose key differs is refused rather
+than mixed (a different spec or magnitude is a different campaign). The number of trials and
+the executor are not part of the key: a campaign can be extended with a larger ``--trials``
+or resumed on another executor.
 """
 
 from __future__ import annotations

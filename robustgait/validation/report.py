@@ -158,6 +158,10 @@ def campaign_group(
     return root
 
 
+def _has_force(root: Group) -> bool:
+    return json.loads(root.attrs["scenario_json"])["kind"] != "none"
+
+
 def summary_lines(root: Group) -> list[str]:
     """The printed statistics of a campaign artifact's root group."""
     a = root.attrs
@@ -167,7 +171,8 @@ def summary_lines(root: Group) -> list[str]:
         f"{a['plant']} {a['scenario']}: {a['magnitude_field']} = {a['magnitude']:g} {unit} "
         f"(paper {a['paper_magnitude']:g} {unit}"
         + (f", calibrated {cal:g} {unit})" if not math.isnan(cal) else ")")
-        + f", forces from t = {a['force_start_s']:g} s, {a['trials_done']} of "
+        + (f", forces from t = {a['force_start_s']:g} s" if _has_force(root) else "")
+        + f", {a['trials_done']} of "
         f"{a['trials_requested'] * len(json.loads(a['controllers_json']))} trials done"
     ]
     for c in json.loads(a["controllers_json"]):
@@ -189,5 +194,8 @@ def summary_lines(root: Group) -> list[str]:
         tally = json.loads(g["failure_tally_json"])
         if tally:
             top = "; ".join(f"{k} x{n}" for k, n in list(tally.items())[:3])
-            lines.append(f"         failures: {top}")
+            lines.append(
+                f"         failures (median at {g['median_failure_time_s']:.2f} s, "
+                f"{g['median_failure_distance_m']:.2f} m): {top}"
+            )
     return lines
