@@ -236,7 +236,9 @@ class Scenario(_Frozen):
     def _consistent(self) -> Scenario:
         for name in sorted(self.model_fields_set):
             kinds = _KIND_FIELDS.get(name)
-            if kinds is not None and self.kind not in kinds:
+            # a dumped spec repeats every default: only a value that would act is refused
+            changed = getattr(self, name) != type(self).model_fields[name].default
+            if kinds is not None and self.kind not in kinds and changed:
                 hint = _RIGHT_FIELD.get((self.kind, name), "remove it")
                 raise ValueError(f"'{name}' does not apply to a {self.kind} scenario; {hint}")
         if self.kind == "push":
@@ -251,8 +253,8 @@ class Scenario(_Frozen):
         return self
 
 
-# Fields that only some scenario kinds read (all others apply to every kind); setting one
-# on another kind would be silently ignored, so the spec refuses it (issue 7).
+# Fields that only some scenario kinds read (all others apply to every kind); a value other
+# than the default on another kind would be silently ignored, so the spec refuses it (issue 7).
 _KIND_FIELDS: dict[str, tuple[str, ...]] = {
     "axis": ("push",),
     "peak_N": ("push",),

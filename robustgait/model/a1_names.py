@@ -3,7 +3,8 @@
 These are the conventions of the project's own model (``robustgait.sim.a1``, facts §1) and
 what any other A1 description must provide: bodies ``trunk``, ``X_hip``, ``X_calf``; a foot
 sphere geom and a site ``X_foot`` per leg; the joints ``X_hip_joint``, ``X_thigh_joint``,
-``X_calf_joint``; one actuator per joint, in :data:`JOINT_NAMES` order.
+``X_calf_joint``; one actuator per joint, in :data:`JOINT_NAMES` order; a standing keyframe
+``home``.
 
 :func:`check_a1_names` verifies a compiled model against them, so a missing name is a one-line
 error that names it, never a silent id of -1.
@@ -39,6 +40,7 @@ def required_names() -> list[tuple[mujoco.mjtObj, str]]:
             (obj.mjOBJ_SITE, f"{leg}_foot"),
         ]
     need += [(obj.mjOBJ_JOINT, name) for name in JOINT_NAMES]
+    need.append((obj.mjOBJ_KEY, "home"))  # the standing keyframe a trial starts from
     return need
 
 

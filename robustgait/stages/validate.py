@@ -47,6 +47,7 @@ from robustgait.validation.runner import magnitude_field
 Plant = Literal["srb", "a1"]
 SWEEP_HI_FACTOR = 3.0  # the sweep's upper bracket: 3x the scenario's peak (at least 100 N)
 REWRITE_EVERY_S = 2.0  # a running campaign rewrites its artifact at most this often
+CALIBRATION_SEED_OFFSET = 1_000_000  # calibration seeds, disjoint from the campaign's
 
 
 class ValidateError(RuntimeError):
@@ -247,7 +248,9 @@ def _trials(spec, out_dir, plant, scenario_name, laws, z0, inputs, n, seed, prog
         if c.calibrate:
             cal_plan = Plan(
                 spec, plant, scenario_name, {"normal": laws["normal"]}, z0,
-                list(range(seed, seed + c.calibrate_trials)), paper, c.model_path,
+                list(range(CALIBRATION_SEED_OFFSET + seed,
+                           CALIBRATION_SEED_OFFSET + seed + c.calibrate_trials)),
+                paper, c.model_path,
             )
             progress(
                 f"calibrating {fld} on {c.calibrate_trials} seeds for the normal MPC's success "
