@@ -262,7 +262,7 @@ def _trials(spec, out_dir, plant, scenario_name, laws, z0, inputs, n, seed, prog
                 cal_path.with_suffix(""),
                 executor,
                 on_eval=lambda m, k, nn: progress(f"  {fld} = {m:g}: normal {k}/{nn}"),
-                on_record=lambda rec, recs: on_trial("calibration", rec, recs, None),
+                on_record=lambda rec, recs: on_trial("calibration", rec, recs, c.calibrate_trials),
             )
             write_atomic(cal_path, calibration.to_json())
             progress(
