@@ -128,6 +128,8 @@ def run_validate(
         )
     if trials:
         _check_campaign(spec, plant, scenario_name, controllers, campaign)
+        if video is not None or viewer:
+            raise ValidateError("--video and --viewer show one run: drop --trials to use them")
     if plant == "srb" and (video is not None or viewer):
         raise ValidateError("--video and --viewer render the MuJoCo robot: use --plant a1")
     if plant == "a1" and sweep:
