@@ -164,8 +164,9 @@ def run_campaign(
     A record that comes back twice (a retried task whose first attempt also finished) is
     stored and counted once.
     """
-    results = store.load()
     wanted = {t.key for t in plan.tasks()}
+    # records of seeds beyond this plan (an earlier, larger --trials) stay on disk, unused
+    results = {k: r for k, r in store.load().items() if k in wanted}
     on_record(None, results)
     todo = [t for t in plan.tasks() if t.key not in results]
     tag = hashlib.sha256(json.dumps(plan.key(), sort_keys=True).encode()).hexdigest()[:10]
@@ -175,7 +176,7 @@ def run_campaign(
         store.append(rec)
         results[rec.key] = rec
         on_record(rec, results)
-    return {k: v for k, v in results.items() if k in wanted}
+    return results
 
 
 @dataclass(frozen=True)
