@@ -152,6 +152,11 @@ def test_kill_minus_9_then_resume_loses_and_repeats_nothing(pipeline) -> None:
             assert h[c].attrs["trials"] == KILL_TRIALS
         assert "mcnemar_p" in h["h2"]["vs_normal"].attrs
     assert (folder.parent / "srb-random_force-trials-success.png").stat().st_size > 5_000
+    fewer = [a if a != str(KILL_TRIALS) else "5" for a in args]  # a smaller --trials: no runs
+    assert _cli(*fewer).exit_code == 0
+    assert _records(folder / "records") == after
+    with h5py.File(art) as h:
+        assert h.attrs["trials_done"] == 5 * len(CONTROLLERS) and h["normal"].attrs["trials"] == 5
 
 
 # ----------------------------------------------------------------------------- executors
