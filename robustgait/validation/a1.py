@@ -6,7 +6,8 @@ runs :class:`~robustgait.sim.layered.LayeredLoop` for the scenario's duration wi
 scenario's force on the COM, and stops at the first failure:
 
 * a robot geom other than a foot touches the ground (the paper's criterion: a knee-to-toe link
-  or the trunk; ``robustgait.sim.a1.ground_contacts``). On the block terrain a calf brushing
+  or the trunk; ``SRBMeasure.ground_touches``: real contacts only, beyond a documented
+  penetration, none near a foot, trap 28). On the block terrain a calf brushing
   a block is counted (``calf_block_contact_steps``) but ends the trial only with
   ``LayeredConfig.calf_on_block_fails``: with the knees pointing backward, a foot landing a
   few centimetres past a block's edge lays its calf on the edge without any loss of balance;
