@@ -10,6 +10,7 @@ from robustgait.sim.a1 import a1_mjcf
 from robustgait.sim.measure import FALL_PENETRATION_TOL_M, SRBMeasure
 
 FOOT_SINK_M = 0.01  # Menagerie's soft feet sink about 1 cm while standing (trap 28)
+MJCF_DIGITS_RTOL = 5e-6  # blocks_mjcf writes 6 significant digits; MjSpec takes full floats
 
 
 def _long_calf_model() -> mujoco.MjModel:
@@ -71,3 +72,23 @@ def test_contacts_inside_a_geom_margin_are_not_a_fall() -> None:
     ]
     assert margin_contacts and all(data.contact.dist[i] > 0 for i in margin_contacts)
     assert SRBMeasure(model).ground_touches(data)[0] == -1
+
+
+def test_another_mjcf_gets_the_same_terrain_and_payload(tmp_path) -> None:
+    """--model: a copy of our MJCF, scene built with MjSpec, equals our own scene."""
+    from robustgait.sim.a1 import Payload, load_model, load_scene
+    from robustgait.sim.terrain import BlockTerrain
+
+    path = tmp_path / "a1_copy.xml"
+    path.write_text(a1_mjcf())
+    terrain, payload = BlockTerrain(length_m=2.0, seed=4), Payload(mass_kg=4.54)
+    ours = load_model(terrain=terrain, payload=payload)
+    theirs = load_scene(path, terrain=terrain, payload=payload)
+    assert theirs.ngeom == ours.ngeom and theirs.nbody == ours.nbody
+    np.testing.assert_allclose(theirs.body_subtreemass[1], ours.body_subtreemass[1], rtol=1e-12)
+    for g in range(ours.ngeom):
+        name = mujoco.mj_id2name(ours, mujoco.mjtObj.mjOBJ_GEOM, g)
+        if name and name.startswith("block_"):
+            h = mujoco.mj_name2id(theirs, mujoco.mjtObj.mjOBJ_GEOM, name)
+            np.testing.assert_allclose(theirs.geom_size[h], ours.geom_size[g], MJCF_DIGITS_RTOL)
+            np.testing.assert_allclose(theirs.geom_pos[h], ours.geom_pos[g], MJCF_DIGITS_RTOL)
