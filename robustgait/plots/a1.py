@@ -16,11 +16,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from robustgait.plots.figure import plt, save
+from robustgait.plots.figure import controller_color, plt, save
 
 __all__ = ["a1_plots"]
 
-COLORS = {"normal": "tab:gray", "h2": "tab:blue", "hinf": "tab:red"}
 FORCE_WINDOW_S = 2.0  # length of the force time series shown
 LEG_FR = 0
 AXIS_COLORS = ("tab:blue", "tab:orange", "tab:green")
@@ -29,10 +28,6 @@ AXIS_COLORS = ("tab:blue", "tab:orange", "tab:green")
 class GroupLike(Protocol):
     data: Mapping[str, np.ndarray]
     attrs: Mapping[str, Any]
-
-
-def _color(name: str, i: int) -> str:
-    return COLORS.get(name, f"C{i % 10}")
 
 
 def _shade_push(ax, attrs: Mapping[str, Any]) -> None:
@@ -52,8 +47,8 @@ def _states_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -
     first = next(iter(groups.values()))
     for ax in axes:
         _shade_push(ax, first.attrs)
-    for i, (name, g) in enumerate(groups.items()):
-        d, a, c = g.data, g.attrs, _color(name, i)
+    for name, g in groups.items():
+        d, a, c = g.data, g.attrs, controller_color(name)
         t = np.asarray(d["t"])
         if t.size == 0:
             continue
@@ -98,7 +93,9 @@ def _forces_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -
         lo, hi = _window(a, t)
         sel = (t >= lo) & (t <= hi)
         ax_t.plot(t[sel], f_des[sel, LEG_FR, 2], color="k", lw=1.0, label="f_des (MPC)")
-        ax_t.plot(t[sel], f_real[sel, LEG_FR, 2], color=_color(name, i), lw=1.0, label="realized")
+        ax_t.plot(
+            t[sel], f_real[sel, LEG_FR, 2], color=controller_color(name), lw=1.0, label="realized"
+        )
         ax_t.set_ylabel(f"{name}: FR f_z (N)")
         ax_t.grid(alpha=0.3)
         ax_t.legend(fontsize=7, loc="upper right")

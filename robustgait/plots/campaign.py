@@ -18,18 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from robustgait.artifacts import Group
-from robustgait.plots.figure import plt, save
+from robustgait.plots.figure import controller_color, plt, save
 from robustgait.plots.template import success_plot
 from robustgait.validation.stats import survival_curve
 
 __all__ = ["campaign_plots"]
 
-COLORS = {"normal": "k", "h2": "tab:blue", "hinf": "tab:red"}
 CURVE_POINTS = 200
-
-
-def _color(name: str, i: int) -> str:
-    return COLORS.get(name, f"C{(i + 3) % 10}")
 
 
 def _controllers(root: Group) -> list[str]:
@@ -40,7 +35,7 @@ def survival_plot(root: Group, path: Path) -> Path:
     sc = json.loads(root.attrs["scenario_json"])
     terrain = bool(sc.get("terrain"))
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    for i, c in enumerate(_controllers(root)):
+    for c in _controllers(root):
         g = root.groups[c]
         surv = g.data["survived"]
         if terrain:
@@ -54,7 +49,7 @@ def survival_plot(root: Group, path: Path) -> Path:
             grid,
             survival_curve(end, surv, grid, full),
             where="post",
-            color=_color(c, i),
+            color=controller_color(c),
             label=f"{c} ({g.attrs['successes']}/{g.attrs['trials']})",
         )
     ax.set_xlabel("distance travelled (m)" if terrain else "time (s)")
@@ -76,13 +71,13 @@ def failure_time_plot(root: Group, path: Path) -> Path:
     times = [t[np.isfinite(t)] for t in times]
     top = max((float(t.max()) for t in times if t.size), default=1.0)
     bins = np.linspace(0.0, max(top, 1e-3), 21)
-    for i, (c, t) in enumerate(zip(names, times, strict=True)):
+    for c, t in zip(names, times, strict=True):
         ax.hist(
             t,
             bins=bins,
             histtype="step",
             lw=1.6,
-            color=_color(c, i),
+            color=controller_color(c),
             label=f"{c} ({t.size} failed)",
         )
     ax.set_xlabel("failure time (s)")
@@ -96,13 +91,13 @@ def failure_time_plot(root: Group, path: Path) -> Path:
 def com_traces_plot(root: Group, path: Path) -> Path:
     sc = json.loads(root.attrs["scenario_json"])
     fig, ax = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
-    for i, c in enumerate(_controllers(root)):
+    for c in _controllers(root):
         g = root.groups[c]
         t, y, z = (g.data[k] for k in ("trace_t_s", "trace_com_y_m", "trace_com_z_m"))
         for j in range(t.shape[0]):
             lab = c if j == 0 else None
-            ax[0].plot(t[j], y[j], color=_color(c, i), lw=0.8, alpha=0.6, label=lab)
-            ax[1].plot(t[j], z[j], color=_color(c, i), lw=0.8, alpha=0.6)
+            ax[0].plot(t[j], y[j], color=controller_color(c), lw=0.8, alpha=0.6, label=lab)
+            ax[1].plot(t[j], z[j], color=controller_color(c), lw=0.8, alpha=0.6)
     ax[0].set_ylabel("COM y (m)")
     ax[1].set_ylabel("COM z (m)")
     ax[1].set_xlabel("time (s)")

@@ -10,7 +10,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["plt", "save"]
+__all__ = ["COLORS", "controller_color", "plt", "save"]
+
+#: One color per controller in every figure.
+COLORS = {"normal": "k", "h2": "tab:blue", "hinf": "tab:red", "damper": "tab:green"}
+
+
+def controller_color(name: str) -> str:
+    """The controller's color (a fixed fallback for any other name)."""
+    return COLORS.get(name, "tab:purple")
 
 
 def save(fig, path: Path) -> Path:

@@ -9,9 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from robustgait.artifacts import Group
-from robustgait.plots.figure import plt, save
-
-COLORS = {"normal": "k", "h2": "tab:blue", "hinf": "tab:red"}
+from robustgait.plots.figure import controller_color, plt, save
 
 
 def _shade_push(ax, scenario: dict) -> None:
@@ -25,8 +23,8 @@ def com_plot(root: Group, path: Path) -> Path:
     for name, g in root.groups.items():
         t, x = g.data["t"], g.data["x"]
         tag = "" if g.attrs["survived"] else f" (failed at {g.attrs['failure_time_s']:.2f} s)"
-        ax[0].plot(t, x[:, 1], color=COLORS.get(name), label=f"{name}{tag}")
-        ax[1].plot(t, x[:, 2], color=COLORS.get(name), label=name)
+        ax[0].plot(t, x[:, 1], color=controller_color(name), label=f"{name}{tag}")
+        ax[1].plot(t, x[:, 2], color=controller_color(name), label=name)
     for a in ax:
         _shade_push(a, sc)
         a.grid(alpha=0.3)
@@ -43,7 +41,7 @@ def fz_plot(root: Group, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(9, 3.5))
     for name, g in root.groups.items():
         t = g.data["t"][: g.data["u"].shape[0]]
-        ax.plot(t, g.data["u"][:, 2], color=COLORS.get(name), lw=0.8, label=name)
+        ax.plot(t, g.data["u"][:, 2], color=controller_color(name), lw=0.8, label=name)
     _shade_push(ax, sc)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("f_z front right (N)")
@@ -74,7 +72,7 @@ def success_plot(root: Group, path: Path) -> Path:
     lo = np.array([root.groups[n].attrs.get("ci_low", np.nan) for n in names])
     hi = np.array([root.groups[n].attrs.get("ci_high", np.nan) for n in names])
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.bar(names, rate, color=[COLORS.get(n) for n in names], alpha=0.7)
+    ax.bar(names, rate, color=[controller_color(n) for n in names], alpha=0.7)
     # Wilson bounds can miss the rate by rounding at 0 % and 100 %: clip the error bars
     yerr = np.clip([rate - lo, hi - rate], 0.0, None)
     ax.errorbar(names, rate, yerr=yerr, fmt="none", ecolor="k", capsize=6)
