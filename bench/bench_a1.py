@@ -1,16 +1,18 @@
 """Benchmark of the full-order validation loop (paper §V: MPC at 160 Hz, WBC at 1 kHz).
 
-Runs one A1 trial of a scenario (default: ``flat`` for 10 s) with the normal MPC and prints
-the real-time factor (simulated / wall time, one process), the MPC and WBC timing (median,
-p99, max per call), the count of 1 ms deadline misses (ticks whose MPC + targets + WBC took
-longer than a WBC period), and the force transmission (trap 20). ``--profile`` adds the top
-functions by own time (cProfile inflates Python-heavy code; read ratios, not absolutes).
+Runs one A1 trial of a scenario (default: ``flat`` for 10 s) with the normal MPC and the
+logging a campaign needs (``a1.diagnostics`` off unless ``--diagnostics``), then, in the same
+process, the yardsticks on the same model and states:
 
-The normal law needs only the template's orbit, computed here (a few seconds) unless
-``--out DIR`` names an artifact folder with ``gait.h5``. The machine is shared and noisy:
-read medians from one run. Usage::
+* a bare ``mj_step`` loop from states recorded at every MPC sample of the same run (control
+  held); every cost is printed as µs per simulated ms and as a ratio to that bare step;
+* a plain ``daqp.solve`` on the same MPC and WBC QP matrices, against which the MPC's build +
+  solve and the WBC's build + solve medians are given as ratios.
 
-    .venv/bin/python bench/bench_a1.py [--seconds 10] [--scenario flat] [--profile]
+The machine is shared and noisy: read medians and ratios from one run. ``--profile`` adds the
+cProfile top 25 (it inflates Python-heavy code). Usage::
+
+    .venv/bin/python bench/bench_a1.py [--seconds 10] [--scenario flat] [--diagnostics]
 """
 
 from __future__ import annotations
@@ -23,16 +25,20 @@ import pstats
 import time
 from pathlib import Path
 
+import daqp
 import mujoco
 import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
+from robustgait.sim.layered import LayeredLoop, layered_config_from_spec
+from robustgait.sim.timing import COMPONENTS, bare_step_times_s
 from robustgait.spec import load_spec
-from robustgait.validation.a1 import run_a1_trial
+from robustgait.validation.a1 import build_scene, run_a1_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
-TARGET_RTF = 5.0  # brief: >= 2x real time, target >= 5x
+TARGET_RATIO = 12.0  # issue 9: loop <= 12x a bare mj_step (>= 6x real time); target 7x
+TARGET_QP_US = 50.0  # issue 9: MPC QP build + solve and WBC build + solve medians
 
 
 def normal_law(spec, out_dir: Path | None) -> RobustLaw:
@@ -47,20 +53,68 @@ def normal_law(spec, out_dir: Path | None) -> RobustLaw:
     return RobustLaw.zero(find_orbit(loop).Z, loop.sched.contact_table())
 
 
+def record(spec, law, scenario, config, seconds: float):
+    """States, controls, MPC inputs and WBC QPs of the same (deterministic) run, per sample."""
+    from robustgait.sim.disturbances import make_disturbance
+
+    model = build_scene(scenario)
+    loop = LayeredLoop(spec, law, model, make_disturbance(scenario, None), config)
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    states, ctrls, mpc_in, wbc_qp = [], [], [], []
+    for _ in range(round(seconds / loop.h)):
+        loop.tick_begin()
+        if loop.mpc_ran:
+            mpc_in.append((loop.k - 1, loop.x.copy(), loop.z[12:16].reshape(2, 2).copy()))
+        loop.tick_end()
+        if loop.mpc_ran:
+            state = np.empty(mujoco.mj_stateSize(model, kind))
+            mujoco.mj_getState(model, loop.data, state, kind)
+            states.append(state)
+            ctrls.append(loop.data.ctrl.copy())
+            wbc_qp.append(loop.wbc.qp_arrays(loop.contact))
+    return model, loop, np.array(states), np.array(ctrls), mpc_in, wbc_qp
+
+
+def plain_daqp_us(problems) -> np.ndarray:
+    """Wall time (µs) of one cold ``daqp.solve`` per problem (H, g, A, bupper, blower, sense)."""
+    out = []
+    for H, g, A, bu, bl, sense in problems:
+        t0 = time.perf_counter()
+        daqp.solve(H, g, A, bu, bl, sense)
+        out.append(time.perf_counter() - t0)
+    return np.array(out) * 1e6
+
+
+def mpc_problems(loop, mpc_in):
+    """The MPC's QPs at the recorded samples, in daqp's form, and its build + solve times."""
+    mpc, probs, times = loop.mpc, [], []
+    for k, x, st in mpc_in:
+        t0 = time.perf_counter()
+        mpc.solve(k, x, st)
+        times.append(time.perf_counter() - t0)
+        d = mpc.build(k, x, st)
+        bu = np.concatenate([mpc.ub, mpc.h])
+        bl = np.concatenate([mpc.lb, np.full(mpc.h.size, -1e30)])
+        probs.append((d.H, d.g, mpc.G, bu, bl, np.zeros(bu.size, dtype=np.int32)))
+    return probs, np.array(times) * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spec", type=Path, default=SPEC)
     parser.add_argument("--scenario", default="flat")
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--state-seconds", type=float, default=2.0, help="states for yardsticks")
+    parser.add_argument("--diagnostics", action="store_true", help="per-tick diagnostics on")
     parser.add_argument("--out", type=Path, default=None, help="artifact folder with gait.h5")
     parser.add_argument("--profile", action="store_true", help="print the cProfile top 25")
     args = parser.parse_args()
-    spec = load_spec(args.spec)
+    diag = "true" if args.diagnostics else "false"
+    spec = load_spec(args.spec, overrides=[f"a1.diagnostics={diag}"])
     host = f"{platform.machine()}, {os.cpu_count()} cpus"
-    print(f"mujoco {mujoco.__version__}, numpy {np.__version__}, {host}")
-    t0 = time.perf_counter()
+    blas = os.environ.get("OPENBLAS_CORETYPE", "unset")
+    print(f"mujoco {mujoco.__version__}, numpy {np.__version__}, {host}, OPENBLAS_CORETYPE={blas}")
     law = normal_law(spec, args.out)
-    print(f"orbit / law ready in {time.perf_counter() - t0:.1f} s")
     scenario = spec.scenario(args.scenario)
     prof = cProfile.Profile() if args.profile else None
     if prof is not None:
@@ -68,33 +122,54 @@ def main() -> None:
     log = run_a1_trial(spec, scenario, law, duration_s=args.seconds)
     if prof is not None:
         prof.disable()
+    config = layered_config_from_spec(spec)
+    model, loop, states, ctrls, mpc_in, wbc_qp = record(
+        spec, law, scenario, config, args.state_seconds
+    )
+    bare_us = float(np.median(bare_step_times_s(model, states, ctrls))) * 1e6
     a = log.attrs
+    sim_ms = a["simulated_s"] * 1e3
+    wall_us = a["wall_time_s"] * 1e6 / sim_ms
     print(
         f"{args.scenario}, {a['simulated_s']:.1f} s simulated, survived {a['survived']}, "
-        f"mean forward speed {a['mean_forward_speed_mps']:.4f} m/s"
+        f"mean forward speed {a['mean_forward_speed_mps']:.4f} m/s, diagnostics "
+        f"{'on' if args.diagnostics else 'off'}"
     )
-    note = "" if args.profile else f" (target >= {TARGET_RTF:.0f}x)"
-    print(f"real-time factor {a['real_time_factor']:.2f}x{note}, wall {a['wall_time_s']:.2f} s")
-    for what in ("mpc", "wbc", "tick"):
-        print(
-            f"  {what:4s} per call: median {a[f'{what}_time_median_ms'] * 1e3:7.1f} us   "
-            f"p99 {a[f'{what}_time_p99_ms'] * 1e3:7.1f} us   "
-            f"max {a[f'{what}_time_max_ms'] * 1e3:8.1f} us"
-        )
+    print(f"bare mj_step (same model, {len(states)} recorded states): median {bare_us:.1f} us")
+    print(f"  {'component':16s} {'us / sim ms':>11s} {'x bare step':>11s}")
+    named = 0.0
+    for name in COMPONENTS:
+        us = a[f"time_us_per_ms_{name}"]
+        named += us
+        print(f"  {name:16s} {us:11.1f} {us / bare_us:11.2f}")
+    other = wall_us - named
+    print(f"  {'(unaccounted)':16s} {other:11.1f} {other / bare_us:11.2f}")
+    print(
+        f"  {'whole loop':16s} {wall_us:11.1f} {wall_us / bare_us:11.2f}   (target <= 7x, "
+        f"done <= {TARGET_RATIO:.0f}x)"
+    )
+    print(f"real-time factor {a['real_time_factor']:.2f}x (wall {a['wall_time_s']:.2f} s)")
+    mpc_probs, mpc_us = mpc_problems(loop, mpc_in)
+    mpc_plain = plain_daqp_us(mpc_probs)
+    wbc_plain = plain_daqp_us([p for p in wbc_qp if p is not None])
+    med = np.median
+    print("QP medians (us)      in loop   re-run   plain daqp   ratio")
+    print(
+        f"  MPC build + solve  {a['mpc_qp_time_median_us']:8.1f} {med(mpc_us):8.1f} "
+        f"{med(mpc_plain):12.1f} {a['mpc_qp_time_median_us'] / med(mpc_plain):7.2f}"
+    )
+    print(
+        f"  WBC build + solve  {a['wbc_build_solve_time_median_us']:8.1f} {'':8s} "
+        f"{med(wbc_plain):12.1f} {a['wbc_build_solve_time_median_us'] / med(wbc_plain):7.2f}"
+    )
+    print(
+        f"  (targets <= {TARGET_QP_US:.0f} us each; MPC sample in the loop, all of it: "
+        f"{a['mpc_sample_time_median_us']:.1f} us)"
+    )
     print(
         f"  MPC calls {a['mpc_calls']}, WBC steps {a['wbc_steps']}, fallbacks "
         f"{a['wbc_fallbacks']}, 1 ms deadline misses {a['deadline_misses_1ms']}"
     )
-
-    def fmt(key: str) -> str:
-        return np.array2string(np.asarray(a[key]), precision=2)
-
-    print(
-        f"force transmission (x, y, z): raw {fmt('force_transmission')}, detrended "
-        f"{fmt('force_transmission_detrended')}, probe f_des "
-        f"{fmt('force_transmission_probe_fdes')}, probe plan {fmt('force_transmission_probe_plan')}"
-    )
-    print(f"|f_wbc - f_des| RMS (x, y, z) {fmt('f_des_gap_rms_xyz_N')} N")
     if prof is not None:
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)
 

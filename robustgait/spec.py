@@ -301,6 +301,9 @@ class A1Loop(_Frozen):
     calf_on_block_fails: bool = Field(
         False, description="a calf resting on a terrain block ends the trial"
     )
+    diagnostics: bool = Field(
+        True, description="per-tick WBC diagnostics and the transmission probe (off: campaigns)"
+    )
     orbit: Literal["template", "measured"] = Field(
         "template",
         description="x*_k of eq. (22) on the A1: the template orbit, or the A1's own limit "

@@ -78,6 +78,9 @@ def test_flat_trot_keeps_speed_without_failure(spec, flat_log) -> None:
     assert a["contact_mismatch_fraction"] < 0.05
     for key in ("mpc_time_median_ms", "wbc_time_p99_ms", "real_time_factor"):
         assert a[key] > 0
+    for key in ("physics", "mpc_qp", "mpc_other", "wbc_build", "wbc_solve", "logging"):
+        assert a[f"time_us_per_ms_{key}"] > 0, key
+    assert 0 < a["mpc_qp_time_median_us"] < a["mpc_sample_time_median_us"]
     assert np.all(np.isfinite(a["force_transmission"]))
 
 
@@ -248,3 +251,19 @@ def test_video_renders_frames_offscreen(spec, law, tmp_path, monkeypatch) -> Non
     assert len(frames) == math.floor(VIDEO_S * video.FPS + 1e-9) + 1  # t = 0 included
     assert frames[0].shape == (video.HEIGHT, video.WIDTH, 3) and frames[0].dtype == np.uint8
     assert frames[0].std() > 0  # not a blank image
+
+
+def test_diagnostics_off_skips_the_probe_and_qacc(spec, law) -> None:
+    on = LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig())
+    off = LayeredLoop(
+        spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig(diagnostics=False)
+    )
+    for _ in range(200):
+        on.tick()
+        off.tick()
+    assert len(on.stats.probe_slopes) == 2 and off.probe is None and not off.stats.probe_slopes
+    assert on.last_wbc.qacc.shape == (18,) and math.isfinite(on.last_wbc.noslip_residual)
+    assert off.last_wbc.qacc is None and math.isnan(off.last_wbc.noslip_residual)
+    np.testing.assert_array_equal(on.data.qpos, off.data.qpos)
+    t = off.stats.timer
+    assert len(t.mpc_qp_s) == off.k and len(t.wbc_s) == 200 and t.totals()["physics"] > 0

@@ -37,17 +37,18 @@ def ref():
     return np.load(DATA / "loop_reference.npz")
 
 
-@pytest.mark.parametrize("which", ["normal", "robust"])
-def test_first_second_matches_the_reference(spec, ref, which) -> None:
+@pytest.mark.parametrize(("which", "diagnostics"), [("normal", True), ("robust", False)])
+def test_first_second_matches_the_reference(spec, ref, which, diagnostics) -> None:
+    """Diagnostics off (campaigns) or on (single runs): the control is the same."""
     mk = _maker()
     Z = ref["Z"]
     contact = TrotSchedule.from_spec(spec).contact_table()
     if which == "normal":
         law = RobustLaw.zero(Z, contact)
-        config = LayeredConfig()
+        config = LayeredConfig(diagnostics=diagnostics)
     else:
         law = mk.random_law(Z, contact, spec.validation.v_max_N)
-        config = LayeredConfig(law_start_s=0.0, law_ramp_s=0.0)
+        config = LayeredConfig(law_start_s=0.0, law_ramp_s=0.0, diagnostics=diagnostics)
     qpos, f_des = mk.run(spec, law, config)
     assert qpos.shape == ref[f"qpos_{which}"].shape
     np.testing.assert_allclose(qpos, ref[f"qpos_{which}"], rtol=0, atol=TRAJ_ATOL)

@@ -23,7 +23,7 @@ from math import comb
 
 import numpy as np
 
-__all__ = ["SwingPoint", "bezier", "swing_curve"]
+__all__ = ["SwingPoint", "bezier", "swing_curve", "swing_point"]
 
 
 @dataclass(frozen=True)
@@ -120,3 +120,35 @@ def swing_curve(
         vel=np.array([dxy[0], dxy[1], dz]) / T,
         acc=np.array([ddxy[0], ddxy[1], ddz]) / (T * T),
     )
+
+
+def swing_point(
+    p0: np.ndarray, p1: np.ndarray, apex_m: float, s: float, T_s: float, out: np.ndarray
+) -> None:
+    """:func:`swing_curve` in closed form, written into ``out``.
+
+    ``out`` (3, 3) receives position, velocity and acceleration. The quintic Bézier with
+    control points (a, a, a, b, b, b) is ``a + (b - a)(10 s^3 - 15 s^4 + 6 s^5)``; this is the
+    same curve (checked by a test) at a fraction of the cost of the general Bézier evaluation,
+    which matters at 1 kHz for two legs.
+    """
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    s2 = s * s
+    b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+    db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T_s
+    ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T_s * T_s)
+    for i in range(2):
+        d = p1[i] - p0[i]
+        out[0, i] = p0[i] + d * b
+        out[1, i] = d * db
+        out[2, i] = d * ddb
+    apex = max(p0[2], p1[2]) + apex_m
+    if s <= 0.5:
+        u, a, c, k = 2.0 * s, p0[2], apex, 2.0
+    else:
+        u, a, c, k = 2.0 * s - 1.0, apex, p1[2], 2.0
+    u2 = u * u
+    d = c - a
+    out[0, 2] = a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
+    out[1, 2] = d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s
+    out[2, 2] = d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)

@@ -197,8 +197,10 @@ class WBCOutput:
     delta_norm : Euclidean norm of the output defect δ (m/s², rad/s²; NaN on a fallback).
     status : one of :class:`WBCStatus`.
     solve_time_s, build_time_s : wall times of the QP solve and of building it.
-    noslip_residual : max |J_c q̈ + J̇_c q̇| over stance-foot rows implied by (tau, f), m/s².
-    qacc : (18,) generalized acceleration implied by (tau, f) through eq. (31).
+    noslip_residual : max |J_c q̈ + J̇_c q̇| over stance-foot rows implied by (tau, f), m/s²
+        (NaN with ``diagnostics`` off).
+    qacc : (18,) generalized acceleration implied by (tau, f) through eq. (31) (None with
+        ``diagnostics`` off).
     n_iter : solver iterations (0 on a fallback before any solver ran).
     """
 
@@ -209,7 +211,7 @@ class WBCOutput:
     solve_time_s: float
     build_time_s: float
     noslip_residual: float
-    qacc: np.ndarray
+    qacc: np.ndarray | None
     n_iter: int
 
 
@@ -404,6 +406,9 @@ class WholeBodyController:
     ----------
     n_steps, n_failures : int
         Steps taken and failed solves (handled by the fallback of ``params.fallback``).
+    diagnostics : bool
+        Whether each step also computes q̈ and the no-slip residual of its solution (on by
+        default; the layered loop turns it off for campaigns).
     mass_kg : float
         Robot mass (the trunk's subtree, payload included).
     """
@@ -432,6 +437,7 @@ class WholeBodyController:
         self.tau_max_Nm = np.minimum(self.params.tau_max_Nm, ctrl_max)
         self.n_steps = 0
         self.n_failures = 0
+        self.diagnostics = True
         self._patterns: dict[bytes, _Pattern] = {}
         self._last_tau: np.ndarray | None = None
         self._jdot = np.zeros((3, model.nv))
@@ -647,12 +653,15 @@ class WholeBodyController:
                 # Static compensation: joint rows of eq. (31) with q̈ = 0 and f = f_des.
                 tau = np.clip(F[6:] - Jc[:, 6:].T @ f_st, -self.tau_max_Nm, self.tau_max_Nm)
                 status = WBCStatus.FALLBACK_GRAVITY
-        gen = Jc.T @ f_st - F
-        gen[6:] += tau
-        qacc = np.empty((1, self.model.nv))
-        mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
-        qacc = qacc.ravel()
-        noslip = Jc @ qacc + pat.jdq[n_h:]
+        qacc, noslip_res = None, float("nan")
+        if self.diagnostics:
+            gen = Jc.T @ f_st - F
+            gen[6:] += tau
+            qacc = np.empty((1, self.model.nv))
+            mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
+            qacc = qacc.ravel()
+            noslip = Jc @ qacc + pat.jdq[n_h:]
+            noslip_res = float(np.abs(noslip).max()) if noslip.size else 0.0
         f_out = np.zeros((N_LEGS, 3))
         f_out[pat.stance] = f_st.reshape(-1, 3)
         return WBCOutput(
@@ -662,10 +671,20 @@ class WholeBodyController:
             status=status,
             solve_time_s=t2 - t1,
             build_time_s=t1 - t0,
-            noslip_residual=float(np.abs(noslip).max()) if noslip.size else 0.0,
+            noslip_residual=noslip_res,
             qacc=qacc,
             n_iter=n_iter,
         )
+
+    def qp_arrays(self, stance: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """Copies of the dense daqp problem last built for a stance pattern: ``(H, g, A,
+        bupper, blower, sense)`` (rows of A: equalities then cone rows; bounds first), for
+        benchmarks against a plain solver call; None before the pattern's first daqp step."""
+        pat = self._patterns.get(np.asarray(stance, dtype=bool).tobytes())
+        if pat is None or not isinstance(pat.backend, _DaqpBackend):
+            return None
+        b = pat.backend
+        return tuple(a.copy() for a in (pat.H, pat.g, pat.A, b._bu, b._bl, b._sense))
 
     def advance(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
         """One simulation step with the WBC in the loop (DESIGN trap 14).

@@ -37,17 +37,14 @@ import numpy as np
 
 from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
-from robustgait.control.wbc import (
-    WBCParams,
-    WBCStatus,
-    WBCTargets,
-    WholeBodyController,
-    matrix_from_rpy,
-)
+from robustgait.control.swing import swing_point
+from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
 from robustgait.model.schedule import TrotSchedule, raibert_foothold
-from robustgait.model.srb import SRBParams, cross3, euler_rates
+from robustgait.model.srb import SRBParams, cross3
+from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
 from robustgait.sim.measure import SRBMeasure
+from robustgait.sim.timing import LoopTimer
 from robustgait.spec import GaitSpec
 
 __all__ = [
@@ -94,10 +91,13 @@ class LayeredConfig:
     touchdown_depth_m : float
         The swing curve ends this far below the foot-on-ground height, so a foot arriving on
         time presses into the ground instead of hovering.
+    diagnostics : bool
+        Per-tick diagnostics: the WBC's q̈ and no-slip residual, and the transmission probe.
+        On for single runs; off for campaigns (they cost ≈ 15 % of the loop).
     transmission_probe_every : int
         Every this many WBC steps, the WBC QP is re-solved with f_des perturbed along x, y and
         z (trap 20) to measure how much of a change of f_des reaches the feet
-        (:meth:`LayeredLoop._probe`); 0 disables.
+        (:meth:`LayeredLoop._probe`); 0 disables (as does ``diagnostics = False``).
     transmission_probe_N : float
         Size of that perturbation (N); small, so the active set of the QP stays the same.
     law_start_s, law_ramp_s : float
@@ -115,6 +115,7 @@ class LayeredConfig:
     base_target: BaseTarget = "mpc_prediction"
     ground_height_m: float = 0.0
     touchdown_depth_m: float = 0.0
+    diagnostics: bool = True
     transmission_probe_every: int = 100
     transmission_probe_N: float = 1.0
     calf_on_block_fails: bool = False
@@ -154,18 +155,30 @@ def layered_config_from_spec(spec: GaitSpec) -> LayeredConfig:
         law_start_s=a.law_start_s,
         law_ramp_s=a.law_ramp_s,
         calf_on_block_fails=a.calf_on_block_fails,
+        diagnostics=a.diagnostics,
     )
 
 
 @dataclass
 class LoopStats:
-    """Counters and per-call wall times of a run (seconds)."""
+    """Counters, probe results and the wall-time accounting of a run (:mod:`.timing`)."""
 
-    mpc_times_s: list[float] = field(default_factory=list)
-    wbc_times_s: list[float] = field(default_factory=list)
-    tick_times_s: list[float] = field(default_factory=list)
+    timer: LoopTimer = field(default_factory=LoopTimer)
     projections: int = 0
     probe_slopes: list[np.ndarray] = field(default_factory=list)  # (6,) per probe
+
+    @property
+    def mpc_times_s(self) -> list[float]:
+        """Per MPC call: the QP's build + solve (not the rest of the sample)."""
+        return self.timer.mpc_qp_s
+
+    @property
+    def wbc_times_s(self) -> list[float]:
+        return self.timer.wbc_s
+
+    @property
+    def tick_times_s(self) -> list[float]:
+        return self.timer.tick_s
 
 
 @dataclass
@@ -176,70 +189,6 @@ class _SwingLeg:
     t_lo_s: float
     t_td_s: float
     p1: np.ndarray
-
-
-@dataclass
-class _BasePlan:
-    """Base target over one MPC interval as a quadratic in tau = t - t0_s.
-
-    ``P0 + tau P1 + tau^2 P2`` stacks (18,) = COM position, velocity, acceleration (world),
-    trunk roll-pitch-yaw, angular velocity and acceleration (world axes).
-    """
-
-    t0_s: float
-    P0: np.ndarray
-    P1: np.ndarray
-    P2: np.ndarray
-
-
-def _plan(
-    t0_s: float,
-    r0: np.ndarray,
-    rd0: np.ndarray,
-    acc: np.ndarray,
-    alpha0: np.ndarray,
-    alpha_d: np.ndarray,
-    alpha_dd: np.ndarray,
-    om_w: np.ndarray,
-    om_dot_w: np.ndarray,
-) -> _BasePlan:
-    z = np.zeros(3)
-    P0 = np.concatenate([r0, rd0, acc, alpha0, om_w, om_dot_w])
-    P1 = np.concatenate([rd0, acc, z, alpha_d, om_dot_w, z])
-    P2 = np.concatenate([0.5 * acc, z, z, 0.5 * alpha_dd, z, z])
-    return _BasePlan(t0_s, P0, P1, P2)
-
-
-def swing_point(
-    p0: np.ndarray, p1: np.ndarray, apex_m: float, s: float, T_s: float, out: np.ndarray
-) -> None:
-    """:func:`robustgait.control.swing.swing_curve` in closed form, written into ``out``.
-
-    ``out`` (3, 3) receives position, velocity and acceleration. The quintic Bézier with
-    control points (a, a, a, b, b, b) is ``a + (b - a)(10 s^3 - 15 s^4 + 6 s^5)``; this is the
-    same curve (checked by a test) at a fraction of the cost of the general Bézier evaluation,
-    which matters at 1 kHz for two legs.
-    """
-    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-    s2 = s * s
-    b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
-    db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T_s
-    ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T_s * T_s)
-    for i in range(2):
-        d = p1[i] - p0[i]
-        out[0, i] = p0[i] + d * b
-        out[1, i] = d * db
-        out[2, i] = d * ddb
-    apex = max(p0[2], p1[2]) + apex_m
-    if s <= 0.5:
-        u, a, c, k = 2.0 * s, p0[2], apex, 2.0
-    else:
-        u, a, c, k = 2.0 * s - 1.0, apex, p1[2], 2.0
-    u2 = u * u
-    d = c - a
-    out[0, 2] = a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
-    out[1, 2] = d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s
-    out[2, 2] = d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)
 
 
 def wbc_params_from_spec(spec: GaitSpec) -> WBCParams:
@@ -306,10 +255,11 @@ class LayeredLoop:
         self.mpc = ConvexMPC(self.params, self.sched, spec)
         wparams = wbc_params_from_spec(spec)
         self.wbc = WholeBodyController(model, wparams, backend=spec.wbc.qp_solver)
+        self.wbc.diagnostics = self.config.diagnostics
+        probing = self.config.diagnostics and self.config.transmission_probe_every > 0
+        self.probe_every = self.config.transmission_probe_every if probing else 0
         self.probe = (
-            WholeBodyController(model, wparams, backend=spec.wbc.qp_solver)
-            if self.config.transmission_probe_every > 0
-            else None
+            WholeBodyController(model, wparams, backend=spec.wbc.qp_solver) if probing else None
         )
         self.meas = SRBMeasure(model, blocks_fail=self.config.calf_on_block_fails)
         self.h = float(model.opt.timestep)
@@ -342,7 +292,7 @@ class LayeredLoop:
         self.v = np.zeros(12)
         self.x = np.zeros(12)
         self.z = np.zeros(16)
-        self.base_plan: _BasePlan | None = None
+        self.base_plan: BasePlan | None = None
         self.mpc_margin_N = float("nan")
         self.mpc_active = False
         self._plan_inputs: tuple = (0, 0.0, np.zeros(12), np.zeros(3), np.zeros((4, 3)))
@@ -393,11 +343,12 @@ class LayeredLoop:
         stance_xy = meas.footholds_xy(data, legs, ref)
         z = np.concatenate([x, stance_xy.reshape(-1)])
         v = self.law(k, z[: self.law.n]) * self.law_weight(t_s)
+        tq = time.perf_counter()
+        sol = self.mpc.solve(k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None)
+        qp_s = time.perf_counter() - tq
         if self.feedback == "qp_offset":
-            sol = self.mpc.solve(k, x, stance_xy, v_offset=v)
             u = sol.u0
         else:
-            sol = self.mpc.solve(k, x, stance_xy)
             u, changed = self.mpc.project(sol.u0 + v, contact)
             self.stats.projections += int(changed)
         f_des = u.reshape(4, 3)
@@ -425,7 +376,11 @@ class LayeredLoop:
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
         self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z
-        self.stats.mpc_times_s.append(time.perf_counter() - t0)
+        timer, total_s = self.stats.timer, time.perf_counter() - t0
+        timer.mpc_qp_s.append(qp_s)
+        timer.mpc_sample_s.append(total_s)
+        timer.total_s[LoopTimer.MPC_QP] += qp_s
+        timer.total_s[LoopTimer.MPC_OTHER] += total_s - qp_s
 
     def _base_plan(
         self,
@@ -436,47 +391,18 @@ class LayeredLoop:
         f_des: np.ndarray,
         feet: np.ndarray,
         contact: np.ndarray,
-    ) -> _BasePlan:
+    ) -> BasePlan:
         """The base target of ``config.base_target`` over the coming MPC interval."""
-        target = self.config.base_target
-        dt = self.dt
+        target, p, dt = self.config.base_target, self.params, self.dt
         if target == "mpc_prediction":
-            # The SRB dynamics (eq. 1) under f_des from the measured state: what the MPC's
-            # model predicts for the sample, to second order in time.
-            p = self.params
-            R = matrix_from_rpy(x[6:9])
-            acc = f_des.sum(axis=0) / p.mass_kg
-            acc[2] -= p.gravity_mps2
-            tau = np.zeros(3)
-            for leg in np.flatnonzero(contact):
-                arm = feet[leg] - r_abs
-                arm[2] = self.config.ground_height_m - r_abs[2]  # eq. (25): foot on the ground
-                tau += cross3(arm, f_des[leg])
-            om = x[9:12]
-            om_dot = p.inertia_inv @ (R.T @ tau - cross3(om, p.inertia @ om))
-            a_d = euler_rates(x[6:9], om)
-            a_dd = (euler_rates(x[6:9] + a_d * dt, om + om_dot * dt) - a_d) / dt
-            return _plan(t_s, r_abs, x[3:6], acc, x[6:9], a_d, a_dd, R @ om, R @ om_dot)
+            z_g = self.config.ground_height_m
+            return srb_prediction_plan(p, z_g, dt, t_s, x, r_abs, f_des, feet, contact)
         if target == "orbit":
-            M = self.law.M
-            zs, zn = self.law.Z_star[k % M], self.law.Z_star[k % M + 1]
-            r0 = zs[0:3].copy()
-            r0[0:2] += self.reference_xy(t_s)
-            acc = (zn[3:6] - zs[3:6]) / dt
-            om_w = matrix_from_rpy(zs[6:9]) @ zs[9:12]
-            om_dot_w = (matrix_from_rpy(zn[6:9]) @ zn[9:12] - om_w) / dt
-            a_d = (zn[6:9] - zs[6:9]) / dt
-            return _plan(t_s, r0, zs[3:6], acc, zs[6:9], a_d, np.zeros(3), om_w, om_dot_w)
-        ref = self.reference_xy(t_s)
-        r0 = np.array([ref[0], ref[1], self.params.com_height_m])
-        rd0 = np.array([self.sched.speed_mps, 0.0, 0.0])
-        z = np.zeros(3)
-        return _plan(t_s, r0, rd0, z, z, z, z, z, z)
+            return orbit_plan(self.law.Z_star, k, self.law.M, self.reference_xy(t_s), dt, t_s)
+        return reference_plan(self.reference_xy(t_s), p.com_height_m, self.sched.speed_mps, t_s)
 
     # ------------------------------------------------------------------ low level
-    def _targets(
-        self, t_s: float, plan: _BasePlan, f_des: np.ndarray, tg: WBCTargets
-    ) -> WBCTargets:
+    def _targets(self, t_s: float, plan: BasePlan, f_des: np.ndarray, tg: WBCTargets) -> WBCTargets:
         """WBC targets at time t, written into the preallocated record ``tg``.
 
         WBCTargets is frozen (its fields cannot be rebound) but holds numpy arrays; updating
@@ -553,8 +479,9 @@ class LayeredLoop:
 
         Raises :class:`~robustgait.control.mpc.MPCError` when the MPC QP fails.
         """
+        t0 = time.perf_counter()
         mujoco.mj_step1(self.model, self.data)
-        self._c0 = time.perf_counter()
+        self._c0 = self.stats.timer.add(LoopTimer.PHYSICS, t0)
         self._mpc_ran = False
         if self.t_s + STEP_TIME_EPS_S >= self.k * self.dt:
             self._mpc_update(self.k, self.t_s)
@@ -563,22 +490,30 @@ class LayeredLoop:
 
     def tick_end(self) -> None:
         """Second half: WBC (eq. 33), torques and disturbance, ``mj_step2``, contact forces."""
-        data = self.data
-        t_s = self.t_s
+        data, t_s, timer, T = self.data, self.t_s, self.stats.timer, LoopTimer
         assert self.base_plan is not None
+        c = time.perf_counter()
         targets = self._targets(t_s, self.base_plan, self.f_des, self._tg)
+        c = timer.add(T.WBC_TARGETS, c)
         out = self.wbc.step(data, targets)
+        wbc_s = out.build_time_s + out.solve_time_s
+        timer.total_s[T.WBC_BUILD] += out.build_time_s
+        timer.total_s[T.WBC_SOLVE] += out.solve_time_s
+        c1 = timer.add(T.WBC_OUTPUT, c + wbc_s)
+        timer.wbc_s.append(wbc_s)
         data.ctrl[:] = out.tau
         self._disturb(t_s)
-        c1 = time.perf_counter()
-        self.stats.wbc_times_s.append(out.build_time_s + out.solve_time_s)
-        self.stats.tick_times_s.append(c1 - self._c0)
-        every = self.config.transmission_probe_every
+        c = timer.add(T.DISTURBANCE, c1)
+        timer.tick_s.append(c - self._c0)
+        every = self.probe_every
         if every and self.step_index % every == every - 1:
             self._probe(t_s, out.f)
+            c = timer.add(T.PROBE, c)
         self.last_wbc = out
         mujoco.mj_step2(self.model, data)
+        c = timer.add(T.PHYSICS, c)
         self.meas.foot_forces(data, self.f_real)
+        timer.add(T.CONTACT_FORCES, c)
         self.step_index += 1
 
     def tick(self) -> None:

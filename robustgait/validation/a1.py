@@ -43,6 +43,7 @@ from robustgait.sim.layered import (
     layered_config_from_spec,
 )
 from robustgait.sim.terrain import BlockTerrain
+from robustgait.sim.timing import LoopTimer, timing_attrs
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.metrics import recovery_time_s
 from robustgait.validation.trial import Outcome, TrialLog
@@ -273,8 +274,9 @@ def run_a1_trial(
         ``mpc_margin``, ``mpc_constraint_active``, ``wbc_delta_norm``, ``y_error``;
         ``transmission_probe`` (n_probe, 6). ``attrs``: the outcome (``survived``,
         ``failure_time_s``, ``failure_reason``), ``mean_forward_speed_mps``, ``max_abs_y_m``,
-        timing (``mpc_time_*_ms``, ``wbc_time_*_ms``, ``tick_time_*_ms``: median, p99,
-        max; ``deadline_misses_1ms``; ``real_time_factor``), ``wbc_fallbacks``,
+        timing (``mpc_time_*_ms`` (the MPC QP), ``wbc_time_*_ms``, ``tick_time_*_ms``:
+        median, p99, max; ``deadline_misses_1ms``; ``real_time_factor``; ``time_us_per_ms_*``
+        per component, :mod:`robustgait.sim.timing`), ``wbc_fallbacks``,
         ``force_transmission*`` (slopes, trap 20), ``f_des_gap_rms_N`` and more.
     """
     if peak_N is not None and not (math.isfinite(peak_N) and peak_N >= 0):
@@ -307,6 +309,7 @@ def run_a1_trial(
     stumble_steps = 0
     bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
     wall0 = time.perf_counter()
+    timer, clock = loop.stats.timer, time.perf_counter
     try:
         for _ in range(n_steps):
             try:
@@ -315,13 +318,18 @@ def run_a1_trial(
                 outcome = Outcome(False, loop.t_s, f"MPC QP failed: {exc}")
                 break
             if loop.mpc_ran:
+                c = clock()
                 rec.sample(loop, loop.t_s)
+                c = timer.add(LoopTimer.LOGGING, c)
                 reason = _check_failure(loop, spec, loop.contact)
+                timer.add(LoopTimer.CHECKS, c)
                 if reason:
                     outcome = Outcome(False, loop.t_s, reason)
                     break
             loop.tick_end()
+            c = clock()
             rec.accumulate(loop)
+            c = timer.add(LoopTimer.LOGGING, c)
             g_robot, g_world, n_stumble = loop.meas.ground_touches(loop.data)
             stumble_steps += n_stumble > 0
             if g_robot >= 0:
@@ -334,6 +342,7 @@ def run_a1_trial(
             if loop.data.warning[bad_qacc].number > 0:
                 outcome = Outcome(False, loop.t_s, "simulation diverged (bad acceleration)")
                 break
+            timer.add(LoopTimer.CHECKS, c)
             if recorder_video is not None:
                 recorder_video.maybe_frame(loop.data, loop.meas.trunk)
             if view is not None:
@@ -433,6 +442,7 @@ def _log(
         if outcome.survived and n
         else float("nan"),
         "real_time_factor": sim_s / wall_s if wall_s > 0 else float("nan"),
+        **timing_attrs(loop.stats.timer, sim_s),
         "wall_time_s": wall_s,
         "mpc_time_median_ms": mpc_ms["median"],
         "mpc_time_p99_ms": mpc_ms["p99"],
