@@ -8,10 +8,11 @@ import pytest
 from robustgait.analysis.jacobians import paper_mpc_gain
 from robustgait.control.mpc import ConvexMPC
 from robustgait.control.qp import BACKENDS, QPSolver
-from robustgait.model.srb import NX
+from robustgait.model.srb import NX, B_op_leg
 
 ATOL_BACKENDS_N = 1e-5  # interior-point backends run at 1e-10 tolerances; forces ~60 N
 RTOL_EQ29 = 1e-6  # central differences of an exact active-set QP solution, step 1e-5
+RTOL_BUILD = 1e-12  # the same sums in another order (structured build vs dense products)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -64,3 +65,32 @@ def test_eq29_gain_matches_finite_differences_of_the_qp(loop, orbit):
 
 def test_solve_time_is_recorded(orbit):
     assert all(s.qp.solve_time_s > 0 for s in orbit.solutions)
+
+
+@pytest.mark.parametrize("dtype", [float, complex])
+def test_structured_build_is_the_condensed_qp(loop, orbit, dtype):
+    """H = S_u' Q S_u + R and g = S_u' Q (x_free - x_des) - R u_des with S_u assembled from
+    the horizon's B_op blocks directly (eq. 26), for real and complex-step input."""
+    mpc = loop.mpc
+    for k in (0, 27, 33, 59):
+        x = orbit.Z[k, :NX].astype(dtype) + (1e-3j if dtype is complex else 0.0)
+        st = orbit.Z[k, NX:].reshape(2, 2)
+        data = mpc.build(k, x, st)
+        feet = mpc.horizon_feet(k, x, st)
+        A = mpc.Sx[:NX]
+        Su = np.zeros((mpc.N * NX, 6 * mpc.N), dtype=data.H.dtype)
+        for j in range(mpc.N):
+            B = np.zeros((NX, 6), dtype=data.H.dtype)
+            for s, leg in enumerate(data.legs[j]):
+                arm = np.array([feet[j, leg, 0] - x[0], feet[j, leg, 1] - x[1], -x[2]])
+                B[:, 3 * s : 3 * s + 3] = B_op_leg(loop.params, arm, x[8], mpc.dt)
+            blk = B
+            for i in range(j, mpc.N):
+                Su[i * NX : (i + 1) * NX, 6 * j : 6 * j + 6] = blk
+                blk = A @ blk
+        r = mpc._r_bar[k]
+        H = Su.T @ (mpc.q_bar[:, None] * Su) + np.diag(r)
+        g = Su.T @ (mpc.q_bar * (mpc.Sx @ x + mpc.Sd - mpc.x_des)) - r * mpc._u_des
+        np.testing.assert_allclose(data.H, H, rtol=RTOL_BUILD, atol=RTOL_BUILD * abs(H).max())
+        np.testing.assert_allclose(data.g, g, rtol=RTOL_BUILD, atol=RTOL_BUILD * abs(g).max())
+        np.testing.assert_allclose(data.Su, Su, rtol=RTOL_BUILD, atol=1e-15)

@@ -10,6 +10,13 @@ Foot vectors ``r_j = p_j - r`` are taken from the current COM (B_op from the cur
 vectors, DESIGN.md §2); legs that touch down inside the horizon use the Raibert foothold
 predicted from the current state.
 
+Speed (issue 9): everything that does not change within a gait sample is computed once. With
+``B_op = [0; L; 0; W_j]`` (L = dt/m [I I] constant, W_j = dt I⁻¹ R_z(ψ)ᵀ hat(r_j) from yaw and
+footholds) and ``A_op^p B = B + p dt N_c B`` (N_c nilpotent), the condensed matrix splits as
+``S_u = S_L + S_W blkdiag(W_j)`` with constant ``S_L``, ``S_W``, and the two parts never meet a
+common row of the diagonal Q. So ``H = H_L + Wᵀ (S_Wᵀ Q S_W) W`` and g is affine in x with
+constant matrices; a build only forms the W blocks.
+
 All building blocks accept complex input (complex-step Jacobians, :mod:`analysis.jacobians`);
 :meth:`ConvexMPC.solve_at_active_set` re-solves the KKT system of a given active set in any
 dtype, which is how the exact Jacobian differentiates through the QP (DESIGN.md trap 4).
@@ -17,7 +24,8 @@ dtype, which is how the exact Jacobian differentiates through the QP (DESIGN.md 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -40,8 +48,19 @@ class QPData:
     H: np.ndarray
     g: np.ndarray
     legs: np.ndarray  # (N, 2) stance legs of every horizon sample
-    Su: np.ndarray
-    x_free: np.ndarray  # S_x x_0 + S_d, predicted states with U = 0, (N*12,)
+    W: np.ndarray  # (3N, 6N) blkdiag(W_j), the state-dependent rows of B_op (module text)
+    x0: np.ndarray
+    mpc: ConvexMPC = field(repr=False, compare=False)
+
+    @cached_property
+    def Su(self) -> np.ndarray:
+        """S_u: predicted states X = S_x x_0 + S_u U + S_d, (N*12, 6N)."""
+        return self.mpc._S_L + self.mpc._S_W @ self.W
+
+    @cached_property
+    def x_free(self) -> np.ndarray:
+        """S_x x_0 + S_d, predicted states with U = 0, (N*12,)."""
+        return self.mpc.Sx @ self.x0 + self.mpc.Sd
 
 
 @dataclass(frozen=True)
@@ -88,10 +107,6 @@ class ConvexMPC:
             Sx[i * NX : (i + 1) * NX] = Ap
             Sd[i * NX : (i + 1) * NX] = acc
         self.Sx, self.Sd = Sx, Sd
-        # A^p B = B + p dt Nc B with Nc nilpotent (Nc^2 = 0): p = i - j for block (i, j)
-        ii, jj = np.meshgrid(np.arange(N), np.arange(N), indexing="ij")
-        self._lower = (ii >= jj).astype(float)
-        self._pdt = (ii - jj).clip(min=0) * self.dt
         # constant constraint data
         n = N_PER_STEP * N
         G = np.zeros((4 * 2 * N, n))
@@ -117,61 +132,89 @@ class ConvexMPC:
         self._u_des = np.zeros(N * N_PER_STEP)
         self._u_des[2::3] = self.f_des_z
         self._B_lin = np.tile(self.dt / params.mass_kg * np.eye(3), (1, 2))
+        self._condense_constants()
+
+    def _condense_constants(self) -> None:
+        """The parts of the condensed QP that no state changes (see the module text)."""
+        N, n, dt = self.N, N_PER_STEP * self.N, self.dt
+        # A^p B = B + p dt Nc B with Nc nilpotent (Nc^2 = 0): p = i - j for block (i, j)
+        ii, jj = np.meshgrid(np.arange(N), np.arange(N), indexing="ij")
+        lower, pdt = (ii >= jj).astype(float), (ii - jj).clip(min=0) * dt
+        S_L = np.zeros((N, NX, N, N_PER_STEP))  # block (i, j) = A^{i-j} [0; L; 0; 0]
+        S_L[:, 0:3] = (lower * pdt)[:, None, :, None] * self._B_lin[None, :, None, :]
+        S_L[:, 3:6] = lower[:, None, :, None] * self._B_lin[None, :, None, :]
+        S_W = np.zeros((N, NX, N, 3))  # block (i, j) = A^{i-j} [0; 0; 0; I] per W_j row
+        S_W[:, 6:9] = (lower * pdt)[:, None, :, None] * np.eye(3)[None, :, None, :]
+        S_W[:, 9:12] = lower[:, None, :, None] * np.eye(3)[None, :, None, :]
+        self._S_L, self._S_W = S_L.reshape(N * NX, n), S_W.reshape(N * NX, 3 * N)
+        qS_L, qS_W = self.q_bar[:, None] * self._S_L, self.q_bar[:, None] * self._S_W
+        e0 = self.Sd - self.x_des
+        self._H_L = [self._S_L.T @ qS_L + np.diag(r) for r in self._r_bar]
+        self._D = self._S_W.T @ qS_W  # (3N, 3N): H = H_L + W^T D W
+        self._g_Lx, self._y_x = qS_L.T @ self.Sx, qS_W.T @ self.Sx  # g = g_Lx x + W^T y + ..
+        self._g_L0 = [qS_L.T @ e0 - r * self._u_des for r in self._r_bar]
+        self._y_0 = qS_W.T @ e0
+        r, c = np.meshgrid(np.arange(3), np.arange(N_PER_STEP), indexing="ij")
+        self._W_rows = (3 * np.arange(N)[:, None, None] + r).ravel()  # blkdiag positions
+        self._W_cols = (N_PER_STEP * np.arange(N)[:, None, None] + c).ravel()
+        # Footholds over the horizon: slots 0, 1 are the current stance legs, 2, 3 the other
+        # pair with Raibert footholds predicted at their touchdown time (DESIGN.md §2).
+        self._slots, self._t_td, self._new_legs = [], [], []
+        for k in range(self.sched.M):
+            now, other = self.sched.stance_legs(k), self.sched.stance_legs(k + self.sched.half)
+            legs, slots = self._legs[k], np.zeros((N, 2), dtype=int)
+            for slot, leg in enumerate((*now, *other)):
+                slots[legs == leg] = slot
+            self._slots.append(slots)
+            switch = np.flatnonzero(legs[:, 0] != now[0])
+            self._t_td.append((switch[0] if switch.size else 0) * dt)
+            self._new_legs.append(np.array(other))
+        self._u0_idx = [(3 * legs[0][:, None] + np.arange(3)).ravel() for legs in self._legs]
 
     # ------------------------------------------------------------------------------------
+    def _stance_footholds(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:
+        """World (x, y) of the two stance legs of every horizon sample: (N, 2, 2).
+
+        The current stance legs keep ``stance_xy``; the other pair gets the Raibert foothold
+        (:func:`~robustgait.model.schedule.raibert_foothold`) predicted from x at its
+        touchdown time, vectorized over the two legs.
+        """
+        km = k % self.sched.M
+        r_td = x[0:2] + x[3:5] * self._t_td[km]
+        new = raibert_foothold(self.params, self.sched, self._new_legs[km], r_td, x[3:5], x[8])
+        return np.concatenate([stance_xy, new])[self._slots[km]]
+
     def horizon_feet(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:
-        """World (x, y) of every leg used over the horizon: (N, 4, 2).
+        """World (x, y) of every leg used over the horizon: (N, 4, 2), zero where unused.
 
         ``stance_xy`` (2, 2) are the footholds of the current stance legs (front first).
         Legs touching down within the horizon get the Raibert foothold predicted from x.
         """
-        sched, dtype = self.sched, np.result_type(x, stance_xy)
-        feet = np.zeros((self.N, 4, 2), dtype=dtype)
-        current = sched.stance_legs(k)
-        known = {current[0]: stance_xy[0], current[1]: stance_xy[1]}
-        for i in range(self.N):
-            for leg in sched.stance_legs(k + i):
-                if leg not in known:
-                    t_td = i * self.dt
-                    known[leg] = raibert_foothold(
-                        self.params, sched, leg, x[0:2] + x[3:5] * t_td, x[3:5], x[8]
-                    )
-                feet[i, leg] = known[leg]
+        feet = np.zeros((self.N, 4, 2), dtype=np.result_type(x, stance_xy))
+        feet[self._rows, self._legs[k % self.sched.M]] = self._stance_footholds(k, x, stance_xy)
         return feet
 
     def build(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> QPData:
         """Condensed QP of eq. (5) at sample k from state x (coordinates moving with the
         reference) and the current stance footholds."""
-        N, dt = self.N, self.dt
-        feet = self.horizon_feet(k, x, stance_xy)
-        dtype = feet.dtype
-        legs = self._legs[k % self.sched.M]
+        N, km = self.N, k % self.sched.M
+        xy = self._stance_footholds(k, x, stance_xy)
+        dtype = xy.dtype
         # foot vectors r_j = p_j - r of the stance legs, (N, 2, 3)
         arms = np.empty((N, 2, 3), dtype=dtype)
-        arms[:, :, 0:2] = feet[self._rows, legs] - x[0:2]
+        arms[:, :, 0:2] = xy - x[0:2]
         arms[:, :, 2] = -x[2]
         # rows 9:12 of B_op: dt I^{-1} R_z(psi)^T hat(r_j), eq. (25)-(26)
-        G = (dt * self.params.inertia_inv) @ rotation_z(x[8]).T
+        G = (self.dt * self.params.inertia_inv) @ rotation_z(x[8]).T
         hats = np.zeros((N, 2, 3, 3), dtype=dtype)
         hats[..., 0, 1], hats[..., 0, 2] = -arms[..., 2], arms[..., 1]
         hats[..., 1, 0], hats[..., 1, 2] = arms[..., 2], -arms[..., 0]
         hats[..., 2, 0], hats[..., 2, 1] = -arms[..., 1], arms[..., 0]
-        Bs = np.zeros((N, NX, N_PER_STEP), dtype=dtype)
-        Bs[:, 3:6, :] = self._B_lin
-        Bs[:, 9:12, :] = (G @ hats).transpose(0, 2, 1, 3).reshape(N, 3, N_PER_STEP)
-        NBs = np.zeros_like(Bs)
-        NBs[:, 0:3] = Bs[:, 3:6]
-        NBs[:, 6:9] = Bs[:, 9:12]
-        blocks = self._lower[:, :, None, None] * (
-            Bs[None, :, :, :] + self._pdt[:, :, None, None] * NBs[None, :, :, :]
-        )
-        Su = blocks.transpose(0, 2, 1, 3).reshape(N * NX, N * N_PER_STEP)
-        x_free = self.Sx @ x + self.Sd
-        r_bar = self._r_bar[k % self.sched.M]
-        qSu = self.q_bar[:, None] * Su
-        H = Su.T @ qSu + np.diag(r_bar)
-        g = qSu.T @ (x_free - self.x_des) - r_bar * self._u_des
-        return QPData(H=H, g=g, legs=legs, Su=Su, x_free=x_free)
+        W = np.zeros((3 * N, N_PER_STEP * N), dtype=dtype)
+        W[self._W_rows, self._W_cols] = (G @ hats).transpose(0, 2, 1, 3).ravel()
+        H = self._H_L[km] + W.T @ (self._D @ W)
+        g = self._g_Lx @ x + self._g_L0[km] + W.T @ (self._y_x @ x + self._y_0)
+        return QPData(H=H, g=g, legs=self._legs[km], W=W, x0=x, mpc=self)
 
     def solve(
         self,
@@ -190,9 +233,7 @@ class ConvexMPC:
         data = self.build(k, x, stance_xy)
         g = data.g
         if v_offset is not None:
-            legs = data.legs[0]
-            v6 = np.concatenate([v_offset[3 * leg : 3 * leg + 3] for leg in legs])
-            g = g - data.H[:, :N_PER_STEP] @ v6
+            g = g - data.H[:, :N_PER_STEP] @ v_offset[self._u0_idx[k % self.sched.M]]
         res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
             raise MPCError(
@@ -215,9 +256,9 @@ class ConvexMPC:
         return out, bool(np.any(np.abs(out - u * np.repeat(contact, 3)) > 1e-12))
 
     def first_input(self, data: QPData, U: np.ndarray) -> np.ndarray:
+        """u_0 (12,): the first sample's stance forces in their legs' slots, zeros elsewhere."""
         u0 = np.zeros(12, dtype=U.dtype)
-        for s, leg in enumerate(data.legs[0]):
-            u0[3 * leg : 3 * leg + 3] = U[3 * s : 3 * s + 3]
+        u0[(3 * data.legs[0][:, None] + np.arange(3)).ravel()] = U[:N_PER_STEP]
         return u0
 
     def margin(self, U: np.ndarray) -> float:

@@ -248,7 +248,8 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
 
 def _quat_from_rpy(rpy: np.ndarray) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    hr, hp, hy = 0.5 * float(rpy[0]), 0.5 * float(rpy[1]), 0.5 * float(rpy[2])
+    r, p, y = rpy.tolist()
+    hr, hp, hy = 0.5 * r, 0.5 * p, 0.5 * y
     cr, sr, cp, sp = math.cos(hr), math.sin(hr), math.cos(hp), math.sin(hp)
     cy, sy = math.cos(hy), math.sin(hy)
     return (
@@ -265,7 +266,7 @@ def _rotation_error(quat: np.ndarray, rpy_des: np.ndarray) -> np.ndarray:
     ``quat`` is the trunk's (w, x, y, z) quaternion. Computed as q ⊗ q_des⁻¹ in scalar math:
     no gimbal lock and no yaw wrap-around, unlike a difference of roll-pitch-yaw angles.
     """
-    w1, x1, y1, z1 = (float(v) for v in quat)
+    w1, x1, y1, z1 = quat.tolist()
     w2, x2, y2, z2 = _quat_from_rpy(rpy_des)
     # q1 ⊗ conj(q2)
     w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
@@ -303,6 +304,11 @@ class _Pattern:
     J: np.ndarray  # (n_eq, nv): output rows, then stance-foot rows
     X: np.ndarray  # J D⁻¹
     jdq: np.ndarray  # J̇ q̇
+    feet_rows: np.ndarray  # (12,) rows of the (12,) foot stack: swing legs' then stance legs'
+    foot_offset: np.ndarray  # (4, 3) from the foot centre to the point used (stance: contact)
+    h_des: np.ndarray  # (n_h,) output targets ...
+    hd_des: np.ndarray  # (n_h,) ... their rates
+    a_ff: np.ndarray  # (n_h,) ... and feed-forward accelerations
     backend: _DaqpBackend | _PiqpBackend | None = None
 
     @property
@@ -440,8 +446,10 @@ class WholeBodyController:
         self.diagnostics = True
         self._patterns: dict[bytes, _Pattern] = {}
         self._last_tau: np.ndarray | None = None
-        self._jdot = np.zeros((3, model.nv))
         self._down = np.array([0.0, 0.0, self.foot_radius_m])
+        self._site_ids = np.array(self._site)
+        self._jf = np.zeros((N_LEGS * 3, model.nv))  # Jacobians of the four foot points
+        self._jdf = np.zeros((N_LEGS * 3, model.nv))  # and their time derivatives
 
     @staticmethod
     def _check_model(model: mujoco.MjModel) -> None:
@@ -522,7 +530,14 @@ class WholeBodyController:
             J=np.zeros((n_eq, nv)),
             X=np.zeros((n_eq, nv)),
             jdq=np.zeros(n_eq),
+            feet_rows=(3 * np.concatenate([sw, st])[:, None] + np.arange(3)).ravel(),
+            foot_offset=np.where(stance[:, None], self._down, 0.0),
+            h_des=np.zeros(n_h),
+            hd_des=np.zeros(n_h),
+            a_ff=np.zeros(n_h),
         )
+        if p.base_output == "trunk":  # free joint: qvel[0:3] is the trunk origin's velocity
+            pat.J[0:3, 0:3] = np.eye(3)
         pat.backend = self._new_backend(pat)
         self._patterns[key] = pat
         return pat
@@ -548,52 +563,44 @@ class WholeBodyController:
         )
 
     def _build(self, data: mujoco.MjData, targets: WBCTargets, pat: _Pattern) -> np.ndarray:
-        """Fill the pattern's QP arrays for the current state; returns F = bias − passive."""
+        """Fill the pattern's QP arrays for the current state; returns F = bias − passive.
+
+        Structured and in place: the constant blocks (δ's −I, the cone rows, the zero columns of
+        the orientation rows) were written when the pattern was made; here only the Jacobians,
+        the elimination of q̈ and the right-hand sides change.
+        """
         m, p = self.model, self.params
         qvel = data.qvel
-        J, jdq, n_h = pat.J, pat.jdq, pat.n_h
-        jdq[:] = 0.0
-        h_err = np.empty(n_h)
-        hd_err = np.empty(n_h)
-        a_ff = np.empty(n_h)
-        # Base position output (rows 0:3).
+        J, jdq, n_h, n_f = pat.J, pat.jdq, pat.n_h, pat.n_f
+        # Feet (swing: sphere centres; stance: the contact point one radius below, fixed to
+        # the calf). MuJoCo has no batched point Jacobian: one call per leg, nothing else.
+        pts = data.site_xpos[self._site_ids]
+        pts -= pat.foot_offset
+        jf, jdf = self._jf, self._jdf
+        for leg in range(N_LEGS):
+            mujoco.mj_jac(m, data, jf[3 * leg : 3 * leg + 3], None, pts[leg], self._calf[leg])
+            mujoco.mj_jacDot(m, data, jdf[3 * leg : 3 * leg + 3], None, pts[leg], self._calf[leg])
+        np.take(jf, pat.feet_rows, axis=0, out=J[6:], mode="clip")
+        np.take(jdf @ qvel, pat.feet_rows, out=jdq[6:], mode="clip")
+        # Base position (rows 0:3; COM or the trunk origin, set up with the pattern) and
+        # orientation (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body and
+        # J̇q̇ = 0 (DESIGN trap 15).
+        h_des, hd_des, a_ff = pat.h_des, pat.hd_des, pat.a_ff
         if p.base_output == "com":
             mujoco.mj_jacSubtreeCom(m, data, J[0:3], self._trunk)
-            h_err[0:3] = data.subtree_com[self._trunk] - targets.base_pos
-            hd_err[0:3] = J[0:3] @ qvel - targets.base_vel
+            h_des[0:3] = targets.base_pos - data.subtree_com[self._trunk]
         else:
-            J[0:3, :] = 0.0
-            J[0:3, 0:3] = np.eye(3)  # free joint: qvel[0:3] is the trunk origin's world velocity
-            h_err[0:3] = data.xpos[self._trunk] - targets.base_pos
-            hd_err[0:3] = qvel[0:3] - targets.base_vel
-        a_ff[0:3] = targets.base_acc
-        # Orientation output (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body
-        # and J̇q̇ = 0 (DESIGN trap 15).
-        R = data.xmat[self._trunk].reshape(3, 3)
-        J[3:6, :] = 0.0
-        J[3:6, 3:6] = R
-        h_err[3:6] = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
-        hd_err[3:6] = R @ qvel[3:6] - targets.base_omega
-        a_ff[3:6] = targets.base_omega_dot
-        # Swing feet: foot-sphere centres.
-        jdot = self._jdot
-        for k, leg in enumerate(pat.swing):
-            rows = slice(6 + 3 * k, 9 + 3 * k)
-            point = data.site_xpos[self._site[leg]]
-            mujoco.mj_jac(m, data, J[rows], None, point, self._calf[leg])
-            mujoco.mj_jacDot(m, data, jdot, None, point, self._calf[leg])
-            jdq[rows] = jdot @ qvel
-            h_err[rows] = point - targets.swing_pos[leg]
-            hd_err[rows] = J[rows] @ qvel - targets.swing_vel[leg]
-            a_ff[rows] = targets.swing_acc[leg]
-        # Stance feet: the contact point one radius below the centre, fixed to the calf.
-        for k, leg in enumerate(pat.stance):
-            rows = slice(n_h + 3 * k, n_h + 3 * k + 3)
-            point = data.site_xpos[self._site[leg]] - self._down
-            mujoco.mj_jac(m, data, J[rows], None, point, self._calf[leg])
-            mujoco.mj_jacDot(m, data, jdot, None, point, self._calf[leg])
-            jdq[rows] = jdot @ qvel
-
+            h_des[0:3] = targets.base_pos - data.xpos[self._trunk]
+        J[3:6, 3:6] = data.xmat[self._trunk].reshape(3, 3)
+        h_des[3:6] = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
+        h_des[3:6] *= -1.0
+        hd_des[0:3], hd_des[3:6] = targets.base_vel, targets.base_omega
+        a_ff[0:3], a_ff[3:6] = targets.base_acc, targets.base_omega_dot
+        sw = pat.swing
+        if sw.size:
+            h_des[6:] = (targets.swing_pos[sw] - pts[sw]).ravel()
+            hd_des[6:] = targets.swing_vel[sw].ravel()
+            a_ff[6:] = targets.swing_acc[sw].ravel()
         # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor.
         X = pat.X
         mujoco.mj_solveM(m, data, X, J)
@@ -603,15 +610,16 @@ class WholeBodyController:
             # Momentum balance m a_com = m g + Σ f holds for every (τ, f), so
             # J̇_com q̇ = g + J_com D⁻¹ F exactly (no finite differences needed; trap 15).
             jdq[0:3] = self.gravity + XF[0:3]
-        # Rows: J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0]   (eq. 33)
+        # Rows: J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0]   (eq. 33), h̃ = h − h_des
         A_eq = pat.A[: pat.n_eq]
         A_eq[:, :N_JOINTS] = X[:, 6:]
-        np.matmul(X, J[n_h:].T, out=A_eq[:, N_JOINTS : N_JOINTS + pat.n_f])
+        np.matmul(X, J[n_h:].T, out=A_eq[:, N_JOINTS : N_JOINTS + n_f])
         b_eq = pat.b_eq
         np.subtract(XF, jdq, out=b_eq)
-        b_eq[:n_h] += a_ff - p.kp * h_err - p.kd * hd_err
-        pat.g[N_JOINTS : N_JOINTS + pat.n_f] = targets.f_des[pat.stance].ravel()
-        pat.g[N_JOINTS : N_JOINTS + pat.n_f] *= -p.gamma_f
+        hd_des -= J[:n_h] @ qvel  # -(rate error)
+        b_eq[:n_h] += a_ff + p.kp * h_des + p.kd * hd_des
+        g_f = pat.g[N_JOINTS : N_JOINTS + n_f]
+        np.multiply(targets.f_des[pat.stance].ravel(), -p.gamma_f, out=g_f)
         return F
 
     def step(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:

@@ -60,7 +60,7 @@ class TrotSchedule:
 def raibert_foothold(
     params: SRBParams,
     sched: TrotSchedule,
-    leg: int,
+    leg: int | np.ndarray,
     r_xy: np.ndarray,
     v_xy: np.ndarray,
     psi: complex | float,
@@ -69,9 +69,10 @@ def raibert_foothold(
 
     .. math:: p = r + R_z(\\psi) d_j + \\tfrac{T_{st}}{2} \\dot r + k_v (\\dot r - v_{des})
 
-    with ``d_j`` the nominal foot offset of leg j, all in the horizontal plane.
+    with ``d_j`` the nominal foot offset of leg j, all in the horizontal plane. ``leg`` may be
+    an array of legs, with ``r_xy`` (len(leg), 2): then one foothold per row.
     """
-    d = rotation_z(psi)[0:2, 0:2] @ params.foot_offsets_m[leg]
+    d = params.foot_offsets_m[leg] @ rotation_z(psi)[0:2, 0:2].T
     v_des = np.array([sched.speed_mps, 0.0])
     return r_xy + d + 0.5 * sched.stance_time_s * v_xy + sched.raibert_gain_s * (v_xy - v_des)
 
