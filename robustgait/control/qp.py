@@ -40,15 +40,21 @@ class QPResult:
 
 
 class QPSolver:
-    """Dispatch to one backend; keeps per-backend state (none is needed by daqp)."""
+    """Dispatch to one backend.
+
+    For daqp the stacked bounds (``[ub; h]``, ``[lb; -inf]``) are kept between calls made with
+    the same ``lb``, ``ub`` and ``h`` objects (the MPC's constant arrays): callers must not
+    change those arrays in place between solves.
+    """
 
     def __init__(self, backend: Backend = "daqp") -> None:
         if backend not in BACKENDS:
             raise ValueError(f"unknown QP backend '{backend}'; choose one of {', '.join(BACKENDS)}")
         self.backend = backend
-        self._solve = {"daqp": _solve_daqp, "piqp": _solve_piqp, "clarabel": _solve_clarabel}[
+        self._solve = {"daqp": self._solve_daqp, "piqp": _solve_piqp, "clarabel": _solve_clarabel}[
             backend
         ]
+        self._bounds: tuple = ()  # (lb, ub, h, bupper, blower) of the last daqp call
 
     def solve(
         self,
@@ -63,13 +69,19 @@ class QPSolver:
         x, status, act_b, act_r = self._solve(H, g, lb, ub, G, h)
         return QPResult(x, status, act_b, act_r, time.perf_counter() - t0)
 
+    def _solve_daqp(self, H, g, lb, ub, G, h):
+        b = self._bounds
+        if not (b and b[0] is lb and b[1] is ub and b[2] is h):
+            bupper = np.concatenate([ub, h])
+            blower = np.concatenate([lb, np.full(h.shape[0], -1e30)])
+            self._bounds = b = (lb, ub, h, bupper, blower)
+        return _solve_daqp(H, g, G, b[3], b[4])
 
-def _solve_daqp(H, g, lb, ub, G, h):
+
+def _solve_daqp(H, g, G, bupper, blower):
     import daqp
 
     n = H.shape[0]
-    bupper = np.concatenate([ub, h])
-    blower = np.concatenate([lb, np.full(h.shape[0], -1e30)])
     x, _f, flag, info = daqp.solve(
         np.ascontiguousarray(H), np.ascontiguousarray(g), np.ascontiguousarray(G), bupper, blower
     )

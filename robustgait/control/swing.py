@@ -18,6 +18,7 @@ controller's swing-foot outputs (eq. 32–33).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import comb
 
@@ -123,25 +124,22 @@ def swing_curve(
 
 
 def swing_point(
-    p0: np.ndarray, p1: np.ndarray, apex_m: float, s: float, T_s: float, out: np.ndarray
+    p0: Sequence[float], p1: Sequence[float], apex_m: float, s: float, T_s: float, out: np.ndarray
 ) -> None:
     """:func:`swing_curve` in closed form, written into ``out``.
 
     ``out`` (3, 3) receives position, velocity and acceleration. The quintic Bézier with
     control points (a, a, a, b, b, b) is ``a + (b - a)(10 s^3 - 15 s^4 + 6 s^5)``; this is the
     same curve (checked by a test) at a fraction of the cost of the general Bézier evaluation,
-    which matters at 1 kHz for two legs.
+    which matters at 1 kHz for two legs (pass ``p0``, ``p1`` as lists of floats: scalar
+    arithmetic on numpy elements is several times slower).
     """
     s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
     s2 = s * s
     b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
     db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T_s
     ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T_s * T_s)
-    for i in range(2):
-        d = p1[i] - p0[i]
-        out[0, i] = p0[i] + d * b
-        out[1, i] = d * db
-        out[2, i] = d * ddb
+    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
     apex = max(p0[2], p1[2]) + apex_m
     if s <= 0.5:
         u, a, c, k = 2.0 * s, p0[2], apex, 2.0
@@ -149,6 +147,8 @@ def swing_point(
         u, a, c, k = 2.0 * s - 1.0, apex, p1[2], 2.0
     u2 = u * u
     d = c - a
-    out[0, 2] = a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
-    out[1, 2] = d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s
-    out[2, 2] = d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)
+    out[:] = (
+        (p0[0] + dx * b, p0[1] + dy * b, a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)),
+        (dx * db, dy * db, d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s),
+        (dx * ddb, dy * ddb, d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)),
+    )

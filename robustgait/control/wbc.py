@@ -131,6 +131,7 @@ def _vec(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
     return arr
 
 
+_BASE_FIELDS = ("base_pos", "base_vel", "base_acc", "base_rpy", "base_omega", "base_omega_dot")
 _ZERO3 = (0.0, 0.0, 0.0)
 _ZERO43 = ((0.0,) * 3,) * 4
 
@@ -166,6 +167,19 @@ class WBCTargets:
     swing_pos: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
     swing_vel: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
     swing_acc: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+
+    @classmethod
+    def packed(cls) -> WBCTargets:
+        """A zero record whose six base fields are views of one (18,) array, ``base_buffer``,
+        in the order pos, vel, acc, rpy, omega, omega_dot: a caller updating targets in place
+        at 1 kHz writes them all in one operation."""
+        z = np.zeros(3)
+        tg = cls(np.zeros(N_LEGS, bool), np.zeros((N_LEGS, 3)), z, z)
+        buf = np.zeros(18)
+        object.__setattr__(tg, "base_buffer", buf)
+        for i, name in enumerate(_BASE_FIELDS):
+            object.__setattr__(tg, name, buf[3 * i : 3 * i + 3])
+        return tg
 
     def __post_init__(self) -> None:
         stance = np.array(self.stance, dtype=bool)

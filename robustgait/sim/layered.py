@@ -189,6 +189,11 @@ class _SwingLeg:
     t_lo_s: float
     t_td_s: float
     p1: np.ndarray
+    p0_l: list[float] = field(default_factory=list)  # p0 and p1 as floats (fast scalar math)
+    p1_l: list[float] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.p0_l, self.p1_l = self.p0.tolist(), self.p1.tolist()
 
 
 def wbc_params_from_spec(spec: GaitSpec) -> WBCParams:
@@ -301,9 +306,7 @@ class LayeredLoop:
         self.w = np.zeros(3)
         self._mpc_ran = False
         self._c0 = 0.0
-        zeros3 = np.zeros(3)
-        self._tg = WBCTargets(np.zeros(4, bool), np.zeros((4, 3)), zeros3, zeros3)
-        self._tg_probe = WBCTargets(np.zeros(4, bool), np.zeros((4, 3)), zeros3, zeros3)
+        self._tg, self._tg_probe = WBCTargets.packed(), WBCTargets.packed()
         self._pva = np.zeros((3, 3))
 
     # ------------------------------------------------------------------ clock and reference
@@ -373,6 +376,7 @@ class LayeredLoop:
             r_td = r_abs[0:2] + x[3:5] * lead
             xy = raibert_foothold(self.params, sched, leg, r_td, x[3:5], x[8])
             sw.p1 = np.array([xy[0], xy[1], p_z])
+            sw.p1_l = sw.p1.tolist()
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
         self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z
@@ -406,25 +410,18 @@ class LayeredLoop:
         """WBC targets at time t, written into the preallocated record ``tg``.
 
         WBCTargets is frozen (its fields cannot be rebound) but holds numpy arrays; updating
-        them in place saves validating a new record at every 1 ms step.
+        them in place saves validating a new record at every 1 ms step. ``tg`` is
+        :meth:`WBCTargets.packed`: its base fields are one buffer in the plan's order.
         """
         tau = t_s - plan.t0_s
-        b = plan.P0 + tau * (plan.P1 + tau * plan.P2)
+        np.add(plan.P0, tau * (plan.P1 + tau * plan.P2), out=tg.base_buffer)
         np.copyto(tg.stance, self.contact)
         np.copyto(tg.f_des, f_des)
-        tg.base_pos[:] = b[0:3]
-        tg.base_vel[:] = b[3:6]
-        tg.base_acc[:] = b[6:9]
-        tg.base_rpy[:] = b[9:12]
-        tg.base_omega[:] = b[12:15]
-        tg.base_omega_dot[:] = b[15:18]
         pva = self._pva
-        for leg, sw in self.swing.items():
+        for leg, sw in self.swing.items():  # at most two legs; scalar math on floats
             T = sw.t_td_s - sw.t_lo_s
-            swing_point(sw.p0, sw.p1, self.apex_m, (t_s - sw.t_lo_s) / T, T, pva)
-            tg.swing_pos[leg] = pva[0]
-            tg.swing_vel[leg] = pva[1]
-            tg.swing_acc[leg] = pva[2]
+            swing_point(sw.p0_l, sw.p1_l, self.apex_m, (t_s - sw.t_lo_s) / T, T, pva)
+            tg.swing_pos[leg], tg.swing_vel[leg], tg.swing_acc[leg] = pva
         return tg
 
     def _probe(self, t_s: float, f_wbc: np.ndarray) -> None:
