@@ -9,6 +9,10 @@ process, the yardsticks on the same model and states:
 * a plain ``daqp.solve`` on the same MPC and WBC QP matrices, against which the MPC's build +
   solve and the WBC's build + solve medians are given as ratios.
 
+On a shared machine the wall time includes the time the process waits for a core; the CPU
+time of the process (``time.process_time``) is printed beside it. The bare step is the median
+of single steps, so it is close to an unshared core's figure.
+
 The machine is shared and noisy: read medians and ratios from one run. ``--profile`` adds the
 cProfile top 25 (it inflates Python-heavy code). Usage::
 
@@ -119,7 +123,9 @@ def main() -> None:
     prof = cProfile.Profile() if args.profile else None
     if prof is not None:
         prof.enable()
+    cpu0 = time.process_time()
     log = run_a1_trial(spec, scenario, law, duration_s=args.seconds)
+    cpu_s = time.process_time() - cpu0
     if prof is not None:
         prof.disable()
     config = layered_config_from_spec(spec)
@@ -148,7 +154,12 @@ def main() -> None:
         f"  {'whole loop':16s} {wall_us:11.1f} {wall_us / bare_us:11.2f}   (target <= 7x, "
         f"done <= {TARGET_RATIO:.0f}x)"
     )
-    print(f"real-time factor {a['real_time_factor']:.2f}x (wall {a['wall_time_s']:.2f} s)")
+    cpu_us = cpu_s * 1e6 / sim_ms
+    print(
+        f"real-time factor {a['real_time_factor']:.2f}x (wall {a['wall_time_s']:.2f} s); "
+        f"CPU time of the process {cpu_us:.1f} us / sim ms = {cpu_us / bare_us:.2f}x bare step, "
+        f"{1e3 / cpu_us:.2f}x real time on a core of its own"
+    )
     mpc_probs, mpc_us = mpc_problems(loop, mpc_in)
     mpc_plain = plain_daqp_us(mpc_probs)
     wbc_plain = plain_daqp_us([p for p in wbc_qp if p is not None])

@@ -267,3 +267,14 @@ def test_diagnostics_off_skips_the_probe_and_qacc(spec, law) -> None:
     np.testing.assert_array_equal(on.data.qpos, off.data.qpos)
     t = off.stats.timer
     assert len(t.mpc_qp_s) == off.k and len(t.wbc_s) == 200 and t.totals()["physics"] > 0
+
+
+def test_measured_foot_forces_are_the_contact_sum(spec, law) -> None:
+    """SRBMeasure.foot_forces (vectorized) against robustgait.sim.a1.foot_forces_world."""
+    from robustgait.sim.a1 import foot_forces_world
+
+    loop = LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig())
+    for _ in range(300):
+        loop.tick()
+        np.testing.assert_allclose(loop.f_real, foot_forces_world(loop.model, loop.data), atol=1e-9)
+    assert loop.f_real[:, 2].sum() > 50.0

@@ -464,6 +464,11 @@ class WholeBodyController:
         self._site_ids = np.array(self._site)
         self._jf = np.zeros((N_LEGS * 3, model.nv))  # Jacobians of the four foot points
         self._jdf = np.zeros((N_LEGS * 3, model.nv))  # and their time derivatives
+        self._pts = np.zeros((N_LEGS, 3))  # the foot points (centre or contact point)
+        self._jac_args = [
+            (self._jf[3 * i : 3 * i + 3], self._jdf[3 * i : 3 * i + 3], self._pts[i], self._calf[i])
+            for i in range(N_LEGS)
+        ]
 
     @staticmethod
     def _check_model(model: mujoco.MjModel) -> None:
@@ -588,14 +593,13 @@ class WholeBodyController:
         J, jdq, n_h, n_f = pat.J, pat.jdq, pat.n_h, pat.n_f
         # Feet (swing: sphere centres; stance: the contact point one radius below, fixed to
         # the calf). MuJoCo has no batched point Jacobian: one call per leg, nothing else.
-        pts = data.site_xpos[self._site_ids]
-        pts -= pat.foot_offset
-        jf, jdf = self._jf, self._jdf
-        for leg in range(N_LEGS):
-            mujoco.mj_jac(m, data, jf[3 * leg : 3 * leg + 3], None, pts[leg], self._calf[leg])
-            mujoco.mj_jacDot(m, data, jdf[3 * leg : 3 * leg + 3], None, pts[leg], self._calf[leg])
-        np.take(jf, pat.feet_rows, axis=0, out=J[6:], mode="clip")
-        np.take(jdf @ qvel, pat.feet_rows, out=jdq[6:], mode="clip")
+        pts = self._pts
+        np.subtract(data.site_xpos[self._site_ids], pat.foot_offset, out=pts)
+        for args in self._jac_args:  # (jac rows, jacDot rows, point, calf body) per leg
+            mujoco.mj_jac(m, data, args[0], None, args[2], args[3])
+            mujoco.mj_jacDot(m, data, args[1], None, args[2], args[3])
+        np.take(self._jf, pat.feet_rows, axis=0, out=J[6:], mode="clip")
+        np.take(self._jdf @ qvel, pat.feet_rows, out=jdq[6:], mode="clip")
         # Base position (rows 0:3; COM or the trunk origin, set up with the pattern) and
         # orientation (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body and
         # J̇q̇ = 0 (DESIGN trap 15).
@@ -606,8 +610,7 @@ class WholeBodyController:
         else:
             h_des[0:3] = targets.base_pos - data.xpos[self._trunk]
         J[3:6, 3:6] = data.xmat[self._trunk].reshape(3, 3)
-        h_des[3:6] = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
-        h_des[3:6] *= -1.0
+        np.negative(_rotation_error(data.xquat[self._trunk], targets.base_rpy), out=h_des[3:6])
         hd_des[0:3], hd_des[3:6] = targets.base_vel, targets.base_omega
         a_ff[0:3], a_ff[3:6] = targets.base_acc, targets.base_omega_dot
         sw = pat.swing

@@ -82,7 +82,7 @@ class SRBMeasure:
         self._calf_geom = np.array([n.endswith("_calf") for n in names], dtype=bool)
         self.blocks_fail = blocks_fail
         self._jac_com = np.zeros((3, model.nv))
-        self._wrench = np.zeros(6)
+        self._wrenches = np.zeros((16, 6))  # contact wrenches of the feet (grows on demand)
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -136,19 +136,24 @@ class SRBMeasure:
         """
         out[:] = 0.0
         con = data.contact
-        wrench = self._wrench
-        for i in range(data.ncon):
-            g1, g2 = int(con.geom1[i]), int(con.geom2[i])
-            k1, k2 = self._foot_of_geom[g1], self._foot_of_geom[g2]
-            if k1 < 0 and k2 < 0:
-                continue
-            mujoco.mj_contactForce(self.model, data, i, wrench)
-            f_world = con.frame[i].reshape(3, 3).T @ wrench[:3]
-            # The contact force acts on geom2 as given and on geom1 with the opposite sign.
-            if k2 >= 0 and not self._robot_geom[g1]:
-                out[k2] += f_world
-            elif k1 >= 0 and not self._robot_geom[g2]:
-                out[k1] -= f_world
+        g1, g2 = con.geom1, con.geom2
+        k1, k2 = self._foot_of_geom[g1], self._foot_of_geom[g2]
+        # The contact force acts on geom2 as given and on geom1 with the opposite sign; only a
+        # foot against the world counts.
+        on2 = (k2 >= 0) & ~self._robot_geom[g1]
+        on1 = ~on2 & (k1 >= 0) & ~self._robot_geom[g2]
+        idx = np.flatnonzero(on1 | on2)
+        if idx.size == 0:
+            return out
+        if idx.size > self._wrenches.shape[0]:
+            self._wrenches = np.zeros((2 * idx.size, 6))
+        wrench = self._wrenches[: idx.size]
+        for j, i in enumerate(idx.tolist()):  # MuJoCo has no batched contact force
+            mujoco.mj_contactForce(self.model, data, i, wrench[j])
+        # world force = frameᵀ (normal, tangent 1, tangent 2) components, per contact
+        f_world = np.einsum("nji,nj->ni", con.frame[idx].reshape(-1, 3, 3), wrench[:, :3])
+        f_world[on1[idx]] *= -1.0
+        np.add.at(out, np.where(on2[idx], k2[idx], k1[idx]), f_world)
         return out
 
     def ground_touches(self, data: mujoco.MjData) -> tuple[int, int, int]:
