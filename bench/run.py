@@ -4,6 +4,9 @@
    included. Target: <= 150 us median with daqp.
 2. Wall time of each stage and of the whole `robustgait run --force` on the default gait.
    Target: <= 30 s on the 2-core machine, excluding installation.
+3. `bench_wbc.py`: the WBC alone, standing.
+4. `bench_a1.py`: the full-order loop on flat ground with campaign logging, per component, as
+   ratios to a bare mj_step and to plain daqp calls in the same run (issue 9).
 
 The machine is shared and noisy: read medians and ratios from one run.
 """
@@ -86,7 +89,6 @@ if __name__ == "__main__":
     )
     bench_mpc()
     bench_pipeline()
-    wbc = ROOT / "bench" / "bench_wbc.py"
-    if wbc.is_file():
+    for script in ("bench_wbc.py", "bench_a1.py"):
         print()
-        subprocess.run([sys.executable, str(wbc)], check=False)
+        subprocess.run([sys.executable, str(ROOT / "bench" / script)], check=False)

@@ -82,7 +82,8 @@ class SRBMeasure:
         self._calf_geom = np.array([n.endswith("_calf") for n in names], dtype=bool)
         self.blocks_fail = blocks_fail
         self._jac_com = np.zeros((3, model.nv))
-        self._wrenches = np.zeros((16, 6))  # contact wrenches of the feet (grows on demand)
+        self._wrench = np.zeros(6)
+        self._foot_l, self._robot_l = self._foot_of_geom.tolist(), self._robot_geom.tolist()
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -135,25 +136,23 @@ class SRBMeasure:
         precomputed. Read after ``mj_step2`` (trap 14).
         """
         out[:] = 0.0
-        con = data.contact
-        g1, g2 = con.geom1, con.geom2
-        k1, k2 = self._foot_of_geom[g1], self._foot_of_geom[g2]
-        # The contact force acts on geom2 as given and on geom1 with the opposite sign; only a
-        # foot against the world counts.
-        on2 = (k2 >= 0) & ~self._robot_geom[g1]
-        on1 = ~on2 & (k1 >= 0) & ~self._robot_geom[g2]
-        idx = np.flatnonzero(on1 | on2)
-        if idx.size == 0:
+        n = data.ncon
+        if n == 0:
             return out
-        if idx.size > self._wrenches.shape[0]:
-            self._wrenches = np.zeros((2 * idx.size, 6))
-        wrench = self._wrenches[: idx.size]
-        for j, i in enumerate(idx.tolist()):  # MuJoCo has no batched contact force
-            mujoco.mj_contactForce(self.model, data, i, wrench[j])
-        # world force = frameᵀ (normal, tangent 1, tangent 2) components, per contact
-        f_world = np.einsum("nji,nj->ni", con.frame[idx].reshape(-1, 3, 3), wrench[:, :3])
-        f_world[on1[idx]] *= -1.0
-        np.add.at(out, np.where(on2[idx], k2[idx], k1[idx]), f_world)
+        con = data.contact
+        wrench, frames = self._wrench, con.frame
+        foot, robot = self._foot_l, self._robot_l  # Python lists: cheap per-contact lookups
+        for i, g1, g2 in zip(range(n), con.geom1.tolist(), con.geom2.tolist(), strict=True):
+            k1, k2 = foot[g1], foot[g2]
+            if k1 < 0 and k2 < 0:
+                continue
+            mujoco.mj_contactForce(self.model, data, i, wrench)
+            f_world = frames[i].reshape(3, 3).T @ wrench[:3]
+            # The contact force acts on geom2 as given and on geom1 with the opposite sign.
+            if k2 >= 0 and not robot[g1]:
+                out[k2] += f_world
+            elif k1 >= 0 and not robot[g2]:
+                out[k1] -= f_world
         return out
 
     def ground_touches(self, data: mujoco.MjData) -> tuple[int, int, int]:
