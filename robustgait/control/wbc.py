@@ -171,14 +171,18 @@ class WBCTargets:
     @classmethod
     def packed(cls) -> WBCTargets:
         """A zero record whose six base fields are views of one (18,) array, ``base_buffer``,
-        in the order pos, vel, acc, rpy, omega, omega_dot: a caller updating targets in place
-        at 1 kHz writes them all in one operation."""
+        in the order pos, vel, acc, rpy, omega, omega_dot, and whose swing fields are
+        ``swing_buffer[0:3]`` of a (3, 4, 3) array: a caller updating targets in place at 1 kHz
+        writes the base in one operation and each swing leg's (pos, vel, acc) in one."""
         z = np.zeros(3)
         tg = cls(np.zeros(N_LEGS, bool), np.zeros((N_LEGS, 3)), z, z)
-        buf = np.zeros(18)
+        buf, swing = np.zeros(18), np.zeros((3, N_LEGS, 3))
         object.__setattr__(tg, "base_buffer", buf)
+        object.__setattr__(tg, "swing_buffer", swing)
         for i, name in enumerate(_BASE_FIELDS):
             object.__setattr__(tg, name, buf[3 * i : 3 * i + 3])
+        for i, name in enumerate(("swing_pos", "swing_vel", "swing_acc")):
+            object.__setattr__(tg, name, swing[i])
         return tg
 
     def __post_init__(self) -> None:

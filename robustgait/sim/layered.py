@@ -307,7 +307,6 @@ class LayeredLoop:
         self._mpc_ran = False
         self._c0 = 0.0
         self._tg, self._tg_probe = WBCTargets.packed(), WBCTargets.packed()
-        self._pva = np.zeros((3, 3))
 
     # ------------------------------------------------------------------ clock and reference
     @property
@@ -417,11 +416,10 @@ class LayeredLoop:
         np.add(plan.P0, tau * (plan.P1 + tau * plan.P2), out=tg.base_buffer)
         np.copyto(tg.stance, self.contact)
         np.copyto(tg.f_des, f_des)
-        pva = self._pva
+        swing = tg.swing_buffer  # (pos, vel, acc) x leg x axis
         for leg, sw in self.swing.items():  # at most two legs; scalar math on floats
             T = sw.t_td_s - sw.t_lo_s
-            swing_point(sw.p0_l, sw.p1_l, self.apex_m, (t_s - sw.t_lo_s) / T, T, pva)
-            tg.swing_pos[leg], tg.swing_vel[leg], tg.swing_acc[leg] = pva
+            swing_point(sw.p0_l, sw.p1_l, self.apex_m, (t_s - sw.t_lo_s) / T, T, swing[:, leg])
         return tg
 
     def _probe(self, t_s: float, f_wbc: np.ndarray) -> None:
