@@ -38,6 +38,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from robustgait.control.wbc_kernels import assemble_qp, output_rows, warm_up
 from robustgait.sim.a1 import JOINT_NAMES, LEGS
 
 __all__ = [
@@ -469,6 +470,7 @@ class WholeBodyController:
         self._jf = np.zeros((N_LEGS * 3, model.nv))  # Jacobians of the four foot points
         self._jdf = np.zeros((N_LEGS * 3, model.nv))  # and their time derivatives
         self._pts = np.zeros((N_LEGS, 3))  # the foot points (centre or contact point)
+        warm_up()
         self._jac_args = [
             (self._jf[3 * i : 3 * i + 3], self._jdf[3 * i : 3 * i + 3], self._pts[i], self._calf[i])
             for i in range(N_LEGS)
@@ -594,7 +596,7 @@ class WholeBodyController:
         """
         m, p = self.model, self.params
         qvel = data.qvel
-        J, jdq, n_h, n_f = pat.J, pat.jdq, pat.n_h, pat.n_f
+        J, n_h = pat.J, pat.n_h
         # Feet (swing: sphere centres; stance: the contact point one radius below, fixed to
         # the calf). MuJoCo has no batched point Jacobian: one call per leg, nothing else.
         pts = self._pts
@@ -602,45 +604,32 @@ class WholeBodyController:
         for args in self._jac_args:  # (jac rows, jacDot rows, point, calf body) per leg
             mujoco.mj_jac(m, data, args[0], None, args[2], args[3])
             mujoco.mj_jacDot(m, data, args[1], None, args[2], args[3])
-        np.take(self._jf, pat.feet_rows, axis=0, out=J[6:], mode="clip")
-        np.take(self._jdf @ qvel, pat.feet_rows, out=jdq[6:], mode="clip")
         # Base position (rows 0:3; COM or the trunk origin, set up with the pattern) and
         # orientation (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body and
         # J̇q̇ = 0 (DESIGN trap 15).
-        h_des, hd_des, a_ff = pat.h_des, pat.hd_des, pat.a_ff
-        if p.base_output == "com":
+        com = p.base_output == "com"
+        if com:
             mujoco.mj_jacSubtreeCom(m, data, J[0:3], self._trunk)
-            h_des[0:3] = targets.base_pos - data.subtree_com[self._trunk]
+            base_err = targets.base_pos - data.subtree_com[self._trunk]
         else:
-            h_des[0:3] = targets.base_pos - data.xpos[self._trunk]
+            base_err = targets.base_pos - data.xpos[self._trunk]
         J[3:6, 3:6] = data.xmat[self._trunk].reshape(3, 3)
-        np.negative(_rotation_error(data.xquat[self._trunk], targets.base_rpy), out=h_des[3:6])
-        hd_des[0:3], hd_des[3:6] = targets.base_vel, targets.base_omega
-        a_ff[0:3], a_ff[3:6] = targets.base_acc, targets.base_omega_dot
-        sw = pat.swing
-        if sw.size:
-            h_des[6:] = (targets.swing_pos[sw] - pts[sw]).ravel()
-            hd_des[6:] = targets.swing_vel[sw].ravel()
-            a_ff[6:] = targets.swing_acc[sw].ravel()
-        # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor.
-        X = pat.X
-        mujoco.mj_solveM(m, data, X, J)
+        rot_err = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
+        output_rows(
+            self._jf, self._jdf, qvel, pat.feet_rows, J, pat.jdq, pat.h_des, pat.hd_des,
+            pat.a_ff, base_err, rot_err, targets.base_vel, targets.base_omega, targets.base_acc,
+            targets.base_omega_dot, pat.swing, targets.swing_pos, targets.swing_vel,
+            targets.swing_acc, pts,
+        )  # fmt: skip
+        # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor;
+        # rows J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0] (eq. 33), h̃ = h − h_des.
+        mujoco.mj_solveM(m, data, pat.X, J)
         F = data.qfrc_bias - data.qfrc_passive
-        XF = X @ F
-        if p.base_output == "com":
-            # Momentum balance m a_com = m g + Σ f holds for every (τ, f), so
-            # J̇_com q̇ = g + J_com D⁻¹ F exactly (no finite differences needed; trap 15).
-            jdq[0:3] = self.gravity + XF[0:3]
-        # Rows: J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0]   (eq. 33), h̃ = h − h_des
-        A_eq = pat.A[: pat.n_eq]
-        A_eq[:, :N_JOINTS] = X[:, 6:]
-        np.matmul(X, J[n_h:].T, out=A_eq[:, N_JOINTS : N_JOINTS + n_f])
-        b_eq = pat.b_eq
-        np.subtract(XF, jdq, out=b_eq)
-        hd_des -= J[:n_h] @ qvel  # -(rate error)
-        b_eq[:n_h] += a_ff + p.kp * h_des + p.kd * hd_des
-        g_f = pat.g[N_JOINTS : N_JOINTS + n_f]
-        np.multiply(targets.f_des[pat.stance].ravel(), -p.gamma_f, out=g_f)
+        assemble_qp(
+            J, pat.X, F, qvel, pat.jdq, self.gravity, com, pat.h_des, pat.hd_des, pat.a_ff,
+            p.kp, p.kd, n_h, pat.n_f, pat.A, pat.b_eq, pat.g, targets.f_des, pat.stance,
+            p.gamma_f,
+        )  # fmt: skip
         return F
 
     def step(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
