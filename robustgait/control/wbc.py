@@ -324,6 +324,7 @@ class _Pattern:
     X: np.ndarray  # J D⁻¹
     jdq: np.ndarray  # J̇ q̇
     feet_rows: np.ndarray  # (12,) rows of the (12,) foot stack: swing legs' then stance legs'
+    f_slots: np.ndarray  # (n_f,) entries of the stance legs' forces in the (12,) force vector
     foot_offset: np.ndarray  # (4, 3) from the foot centre to the point used (stance: contact)
     h_des: np.ndarray  # (n_h,) output targets ...
     hd_des: np.ndarray  # (n_h,) ... their rates
@@ -556,6 +557,7 @@ class WholeBodyController:
             X=np.zeros((n_eq, nv)),
             jdq=np.zeros(n_eq),
             feet_rows=(3 * np.concatenate([sw, st])[:, None] + np.arange(3)).ravel(),
+            f_slots=(3 * st[:, None] + np.arange(3)).ravel(),
             foot_offset=np.where(stance[:, None], self._down, 0.0),
             h_des=np.zeros(n_h),
             hd_des=np.zeros(n_h),
@@ -657,7 +659,7 @@ class WholeBodyController:
             tau = x[:N_JOINTS].copy()
             f_st = x[N_JOINTS : N_JOINTS + n_f]
             delta = x[N_JOINTS + n_f :]
-            delta_norm = math.sqrt(float(delta @ delta))
+            delta_norm = math.sqrt(delta @ delta)
             status = WBCStatus.SOLVED
             self._last_tau = tau
         else:
@@ -680,11 +682,11 @@ class WholeBodyController:
             qacc = qacc.ravel()
             noslip = Jc @ qacc + pat.jdq[n_h:]
             noslip_res = float(np.abs(noslip).max()) if noslip.size else 0.0
-        f_out = np.zeros((N_LEGS, 3))
-        f_out[pat.stance] = f_st.reshape(-1, 3)
+        f_out = np.zeros(3 * N_LEGS)
+        f_out[pat.f_slots] = f_st
         return WBCOutput(
             tau=tau,
-            f=f_out,
+            f=f_out.reshape(N_LEGS, 3),
             delta_norm=delta_norm,
             status=status,
             solve_time_s=t2 - t1,
