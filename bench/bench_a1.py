@@ -10,7 +10,8 @@ process, the yardsticks on the same model and states:
   solve and the WBC's build + solve medians are given as ratios.
 
 On a shared machine the wall time includes the time the process waits for a core; the CPU
-time of the process (``time.process_time``) is printed beside it. The bare step is the median
+time of the loop's thread (``time.thread_time``, which leaves out OpenBLAS's helper threads)
+is printed beside it. The bare step is the median
 of single steps, so it is close to an unshared core's figure.
 
 The machine is shared and noisy: read medians and ratios from one run. ``--profile`` adds the
@@ -123,9 +124,9 @@ def main() -> None:
     prof = cProfile.Profile() if args.profile else None
     if prof is not None:
         prof.enable()
-    cpu0 = time.process_time()
+    cpu0 = time.thread_time()
     log = run_a1_trial(spec, scenario, law, duration_s=args.seconds)
-    cpu_s = time.process_time() - cpu0
+    cpu_s = time.thread_time() - cpu0
     if prof is not None:
         prof.disable()
     config = layered_config_from_spec(spec)
@@ -157,7 +158,8 @@ def main() -> None:
     cpu_us = cpu_s * 1e6 / sim_ms
     print(
         f"real-time factor {a['real_time_factor']:.2f}x (wall {a['wall_time_s']:.2f} s); "
-        f"CPU time of the process {cpu_us:.1f} us / sim ms = {cpu_us / bare_us:.2f}x bare step, "
+        f"CPU time of the loop's thread {cpu_us:.1f} us / sim ms = {cpu_us / bare_us:.2f}x bare "
+        f"step, "
         f"{1e3 / cpu_us:.2f}x real time on a core of its own"
     )
     mpc_probs, mpc_us = mpc_problems(loop, mpc_in)
