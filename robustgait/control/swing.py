@@ -18,12 +18,13 @@ controller's swing-foot outputs (eq. 32–33).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import comb
 
 import numpy as np
 
-__all__ = ["SwingPoint", "bezier", "swing_curve"]
+__all__ = ["SwingPoint", "bezier", "swing_curve", "swing_point"]
 
 
 @dataclass(frozen=True)
@@ -119,4 +120,35 @@ def swing_curve(
         pos=np.array([xy[0], xy[1], z]),
         vel=np.array([dxy[0], dxy[1], dz]) / T,
         acc=np.array([ddxy[0], ddxy[1], ddz]) / (T * T),
+    )
+
+
+def swing_point(
+    p0: Sequence[float], p1: Sequence[float], apex_m: float, s: float, T_s: float, out: np.ndarray
+) -> None:
+    """:func:`swing_curve` in closed form, written into ``out``.
+
+    ``out`` (3, 3) receives position, velocity and acceleration. The quintic Bézier with
+    control points (a, a, a, b, b, b) is ``a + (b - a)(10 s^3 - 15 s^4 + 6 s^5)``; this is the
+    same curve (checked by a test) at a fraction of the cost of the general Bézier evaluation,
+    which matters at 1 kHz for two legs (pass ``p0``, ``p1`` as lists of floats: scalar
+    arithmetic on numpy elements is several times slower).
+    """
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    s2 = s * s
+    b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+    db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T_s
+    ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T_s * T_s)
+    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
+    apex = max(p0[2], p1[2]) + apex_m
+    if s <= 0.5:
+        u, a, c, k = 2.0 * s, p0[2], apex, 2.0
+    else:
+        u, a, c, k = 2.0 * s - 1.0, apex, p1[2], 2.0
+    u2 = u * u
+    d = c - a
+    out[:] = (
+        (p0[0] + dx * b, p0[1] + dy * b, a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)),
+        (dx * db, dy * db, d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s),
+        (dx * ddb, dy * ddb, d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)),
     )

@@ -38,6 +38,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from robustgait.control.wbc_kernels import assemble_qp, output_rows, warm_up
 from robustgait.model.a1_names import JOINT_NAMES, LEGS
 
 __all__ = [
@@ -131,6 +132,7 @@ def _vec(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
     return arr
 
 
+_BASE_FIELDS = ("base_pos", "base_vel", "base_acc", "base_rpy", "base_omega", "base_omega_dot")
 _ZERO3 = (0.0, 0.0, 0.0)
 _ZERO43 = ((0.0,) * 3,) * 4
 
@@ -167,6 +169,23 @@ class WBCTargets:
     swing_vel: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
     swing_acc: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
 
+    @classmethod
+    def packed(cls) -> WBCTargets:
+        """A zero record whose six base fields are views of one (18,) array, ``base_buffer``,
+        in the order pos, vel, acc, rpy, omega, omega_dot, and whose swing fields are
+        ``swing_buffer[0:3]`` of a (3, 4, 3) array: a caller updating targets in place at 1 kHz
+        writes the base in one operation and each swing leg's (pos, vel, acc) in one."""
+        z = np.zeros(3)
+        tg = cls(np.zeros(N_LEGS, bool), np.zeros((N_LEGS, 3)), z, z)
+        buf, swing = np.zeros(18), np.zeros((3, N_LEGS, 3))
+        object.__setattr__(tg, "base_buffer", buf)
+        object.__setattr__(tg, "swing_buffer", swing)
+        for i, name in enumerate(_BASE_FIELDS):
+            object.__setattr__(tg, name, buf[3 * i : 3 * i + 3])
+        for i, name in enumerate(("swing_pos", "swing_vel", "swing_acc")):
+            object.__setattr__(tg, name, swing[i])
+        return tg
+
     def __post_init__(self) -> None:
         stance = np.array(self.stance, dtype=bool)
         if stance.shape != (N_LEGS,):
@@ -197,8 +216,10 @@ class WBCOutput:
     delta_norm : Euclidean norm of the output defect δ (m/s², rad/s²; NaN on a fallback).
     status : one of :class:`WBCStatus`.
     solve_time_s, build_time_s : wall times of the QP solve and of building it.
-    noslip_residual : max |J_c q̈ + J̇_c q̇| over stance-foot rows implied by (tau, f), m/s².
-    qacc : (18,) generalized acceleration implied by (tau, f) through eq. (31).
+    noslip_residual : max |J_c q̈ + J̇_c q̇| over stance-foot rows implied by (tau, f), m/s²
+        (NaN with ``diagnostics`` off).
+    qacc : (18,) generalized acceleration implied by (tau, f) through eq. (31) (None with
+        ``diagnostics`` off).
     n_iter : solver iterations (0 on a fallback before any solver ran).
     """
 
@@ -209,7 +230,7 @@ class WBCOutput:
     solve_time_s: float
     build_time_s: float
     noslip_residual: float
-    qacc: np.ndarray
+    qacc: np.ndarray | None
     n_iter: int
 
 
@@ -246,7 +267,8 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
 
 def _quat_from_rpy(rpy: np.ndarray) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    hr, hp, hy = 0.5 * float(rpy[0]), 0.5 * float(rpy[1]), 0.5 * float(rpy[2])
+    r, p, y = rpy.tolist()
+    hr, hp, hy = 0.5 * r, 0.5 * p, 0.5 * y
     cr, sr, cp, sp = math.cos(hr), math.sin(hr), math.cos(hp), math.sin(hp)
     cy, sy = math.cos(hy), math.sin(hy)
     return (
@@ -263,7 +285,7 @@ def _rotation_error(quat: np.ndarray, rpy_des: np.ndarray) -> np.ndarray:
     ``quat`` is the trunk's (w, x, y, z) quaternion. Computed as q ⊗ q_des⁻¹ in scalar math:
     no gimbal lock and no yaw wrap-around, unlike a difference of roll-pitch-yaw angles.
     """
-    w1, x1, y1, z1 = (float(v) for v in quat)
+    w1, x1, y1, z1 = quat.tolist()
     w2, x2, y2, z2 = _quat_from_rpy(rpy_des)
     # q1 ⊗ conj(q2)
     w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
@@ -301,6 +323,12 @@ class _Pattern:
     J: np.ndarray  # (n_eq, nv): output rows, then stance-foot rows
     X: np.ndarray  # J D⁻¹
     jdq: np.ndarray  # J̇ q̇
+    feet_rows: np.ndarray  # (12,) rows of the (12,) foot stack: swing legs' then stance legs'
+    f_slots: np.ndarray  # (n_f,) entries of the stance legs' forces in the (12,) force vector
+    foot_offset: np.ndarray  # (4, 3) from the foot centre to the point used (stance: contact)
+    h_des: np.ndarray  # (n_h,) output targets ...
+    hd_des: np.ndarray  # (n_h,) ... their rates
+    a_ff: np.ndarray  # (n_h,) ... and feed-forward accelerations
     backend: _DaqpBackend | _PiqpBackend | None = None
 
     @property
@@ -404,6 +432,9 @@ class WholeBodyController:
     ----------
     n_steps, n_failures : int
         Steps taken and failed solves (handled by the fallback of ``params.fallback``).
+    diagnostics : bool
+        Whether each step also computes q̈ and the no-slip residual of its solution (on by
+        default; the layered loop turns it off for campaigns).
     mass_kg : float
         Robot mass (the trunk's subtree, payload included).
     """
@@ -432,10 +463,19 @@ class WholeBodyController:
         self.tau_max_Nm = np.minimum(self.params.tau_max_Nm, ctrl_max)
         self.n_steps = 0
         self.n_failures = 0
+        self.diagnostics = True
         self._patterns: dict[bytes, _Pattern] = {}
         self._last_tau: np.ndarray | None = None
-        self._jdot = np.zeros((3, model.nv))
         self._down = np.array([0.0, 0.0, self.foot_radius_m])
+        self._site_ids = np.array(self._site)
+        self._jf = np.zeros((N_LEGS * 3, model.nv))  # Jacobians of the four foot points
+        self._jdf = np.zeros((N_LEGS * 3, model.nv))  # and their time derivatives
+        self._pts = np.zeros((N_LEGS, 3))  # the foot points (centre or contact point)
+        warm_up()
+        self._jac_args = [
+            (self._jf[3 * i : 3 * i + 3], self._jdf[3 * i : 3 * i + 3], self._pts[i], self._calf[i])
+            for i in range(N_LEGS)
+        ]
 
     @staticmethod
     def _check_model(model: mujoco.MjModel) -> None:
@@ -516,7 +556,15 @@ class WholeBodyController:
             J=np.zeros((n_eq, nv)),
             X=np.zeros((n_eq, nv)),
             jdq=np.zeros(n_eq),
+            feet_rows=(3 * np.concatenate([sw, st])[:, None] + np.arange(3)).ravel(),
+            f_slots=(3 * st[:, None] + np.arange(3)).ravel(),
+            foot_offset=np.where(stance[:, None], self._down, 0.0),
+            h_des=np.zeros(n_h),
+            hd_des=np.zeros(n_h),
+            a_ff=np.zeros(n_h),
         )
+        if p.base_output == "trunk":  # free joint: qvel[0:3] is the trunk origin's velocity
+            pat.J[0:3, 0:3] = np.eye(3)
         pat.backend = self._new_backend(pat)
         self._patterns[key] = pat
         return pat
@@ -542,70 +590,48 @@ class WholeBodyController:
         )
 
     def _build(self, data: mujoco.MjData, targets: WBCTargets, pat: _Pattern) -> np.ndarray:
-        """Fill the pattern's QP arrays for the current state; returns F = bias − passive."""
+        """Fill the pattern's QP arrays for the current state; returns F = bias − passive.
+
+        Structured and in place: the constant blocks (δ's −I, the cone rows, the zero columns of
+        the orientation rows) were written when the pattern was made; here only the Jacobians,
+        the elimination of q̈ and the right-hand sides change.
+        """
         m, p = self.model, self.params
         qvel = data.qvel
-        J, jdq, n_h = pat.J, pat.jdq, pat.n_h
-        jdq[:] = 0.0
-        h_err = np.empty(n_h)
-        hd_err = np.empty(n_h)
-        a_ff = np.empty(n_h)
-        # Base position output (rows 0:3).
-        if p.base_output == "com":
+        J, n_h = pat.J, pat.n_h
+        # Feet (swing: sphere centres; stance: the contact point one radius below, fixed to
+        # the calf). MuJoCo has no batched point Jacobian: one call per leg, nothing else.
+        pts = self._pts
+        np.subtract(data.site_xpos[self._site_ids], pat.foot_offset, out=pts)
+        for args in self._jac_args:  # (jac rows, jacDot rows, point, calf body) per leg
+            mujoco.mj_jac(m, data, args[0], None, args[2], args[3])
+            mujoco.mj_jacDot(m, data, args[1], None, args[2], args[3])
+        # Base position (rows 0:3; COM or the trunk origin, set up with the pattern) and
+        # orientation (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body and
+        # J̇q̇ = 0 (DESIGN trap 15).
+        com = p.base_output == "com"
+        if com:
             mujoco.mj_jacSubtreeCom(m, data, J[0:3], self._trunk)
-            h_err[0:3] = data.subtree_com[self._trunk] - targets.base_pos
-            hd_err[0:3] = J[0:3] @ qvel - targets.base_vel
+            base_err = targets.base_pos - data.subtree_com[self._trunk]
         else:
-            J[0:3, :] = 0.0
-            J[0:3, 0:3] = np.eye(3)  # free joint: qvel[0:3] is the trunk origin's world velocity
-            h_err[0:3] = data.xpos[self._trunk] - targets.base_pos
-            hd_err[0:3] = qvel[0:3] - targets.base_vel
-        a_ff[0:3] = targets.base_acc
-        # Orientation output (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body
-        # and J̇q̇ = 0 (DESIGN trap 15).
-        R = data.xmat[self._trunk].reshape(3, 3)
-        J[3:6, :] = 0.0
-        J[3:6, 3:6] = R
-        h_err[3:6] = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
-        hd_err[3:6] = R @ qvel[3:6] - targets.base_omega
-        a_ff[3:6] = targets.base_omega_dot
-        # Swing feet: foot-sphere centres.
-        jdot = self._jdot
-        for k, leg in enumerate(pat.swing):
-            rows = slice(6 + 3 * k, 9 + 3 * k)
-            point = data.site_xpos[self._site[leg]]
-            mujoco.mj_jac(m, data, J[rows], None, point, self._calf[leg])
-            mujoco.mj_jacDot(m, data, jdot, None, point, self._calf[leg])
-            jdq[rows] = jdot @ qvel
-            h_err[rows] = point - targets.swing_pos[leg]
-            hd_err[rows] = J[rows] @ qvel - targets.swing_vel[leg]
-            a_ff[rows] = targets.swing_acc[leg]
-        # Stance feet: the contact point one radius below the centre, fixed to the calf.
-        for k, leg in enumerate(pat.stance):
-            rows = slice(n_h + 3 * k, n_h + 3 * k + 3)
-            point = data.site_xpos[self._site[leg]] - self._down
-            mujoco.mj_jac(m, data, J[rows], None, point, self._calf[leg])
-            mujoco.mj_jacDot(m, data, jdot, None, point, self._calf[leg])
-            jdq[rows] = jdot @ qvel
-
-        # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor.
-        X = pat.X
-        mujoco.mj_solveM(m, data, X, J)
+            base_err = targets.base_pos - data.xpos[self._trunk]
+        J[3:6, 3:6] = data.xmat[self._trunk].reshape(3, 3)
+        rot_err = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
+        output_rows(
+            self._jf, self._jdf, qvel, pat.feet_rows, J, pat.jdq, pat.h_des, pat.hd_des,
+            pat.a_ff, base_err, rot_err, targets.base_vel, targets.base_omega, targets.base_acc,
+            targets.base_omega_dot, pat.swing, targets.swing_pos, targets.swing_vel,
+            targets.swing_acc, pts,
+        )  # fmt: skip
+        # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor;
+        # rows J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0] (eq. 33), h̃ = h − h_des.
+        mujoco.mj_solveM(m, data, pat.X, J)
         F = data.qfrc_bias - data.qfrc_passive
-        XF = X @ F
-        if p.base_output == "com":
-            # Momentum balance m a_com = m g + Σ f holds for every (τ, f), so
-            # J̇_com q̇ = g + J_com D⁻¹ F exactly (no finite differences needed; trap 15).
-            jdq[0:3] = self.gravity + XF[0:3]
-        # Rows: J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0]   (eq. 33)
-        A_eq = pat.A[: pat.n_eq]
-        A_eq[:, :N_JOINTS] = X[:, 6:]
-        np.matmul(X, J[n_h:].T, out=A_eq[:, N_JOINTS : N_JOINTS + pat.n_f])
-        b_eq = pat.b_eq
-        np.subtract(XF, jdq, out=b_eq)
-        b_eq[:n_h] += a_ff - p.kp * h_err - p.kd * hd_err
-        pat.g[N_JOINTS : N_JOINTS + pat.n_f] = targets.f_des[pat.stance].ravel()
-        pat.g[N_JOINTS : N_JOINTS + pat.n_f] *= -p.gamma_f
+        assemble_qp(
+            J, pat.X, F, qvel, pat.jdq, self.gravity, com, pat.h_des, pat.hd_des, pat.a_ff,
+            p.kp, p.kd, n_h, pat.n_f, pat.A, pat.b_eq, pat.g, targets.f_des, pat.stance,
+            p.gamma_f,
+        )  # fmt: skip
         return F
 
     def step(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
@@ -633,7 +659,7 @@ class WholeBodyController:
             tau = x[:N_JOINTS].copy()
             f_st = x[N_JOINTS : N_JOINTS + n_f]
             delta = x[N_JOINTS + n_f :]
-            delta_norm = math.sqrt(float(delta @ delta))
+            delta_norm = math.sqrt(delta @ delta)
             status = WBCStatus.SOLVED
             self._last_tau = tau
         else:
@@ -647,25 +673,38 @@ class WholeBodyController:
                 # Static compensation: joint rows of eq. (31) with q̈ = 0 and f = f_des.
                 tau = np.clip(F[6:] - Jc[:, 6:].T @ f_st, -self.tau_max_Nm, self.tau_max_Nm)
                 status = WBCStatus.FALLBACK_GRAVITY
-        gen = Jc.T @ f_st - F
-        gen[6:] += tau
-        qacc = np.empty((1, self.model.nv))
-        mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
-        qacc = qacc.ravel()
-        noslip = Jc @ qacc + pat.jdq[n_h:]
-        f_out = np.zeros((N_LEGS, 3))
-        f_out[pat.stance] = f_st.reshape(-1, 3)
+        qacc, noslip_res = None, float("nan")
+        if self.diagnostics:
+            gen = Jc.T @ f_st - F
+            gen[6:] += tau
+            qacc = np.empty((1, self.model.nv))
+            mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
+            qacc = qacc.ravel()
+            noslip = Jc @ qacc + pat.jdq[n_h:]
+            noslip_res = float(np.abs(noslip).max()) if noslip.size else 0.0
+        f_out = np.zeros(3 * N_LEGS)
+        f_out[pat.f_slots] = f_st
         return WBCOutput(
             tau=tau,
-            f=f_out,
+            f=f_out.reshape(N_LEGS, 3),
             delta_norm=delta_norm,
             status=status,
             solve_time_s=t2 - t1,
             build_time_s=t1 - t0,
-            noslip_residual=float(np.abs(noslip).max()) if noslip.size else 0.0,
+            noslip_residual=noslip_res,
             qacc=qacc,
             n_iter=n_iter,
         )
+
+    def qp_arrays(self, stance: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """Copies of the dense daqp problem last built for a stance pattern: ``(H, g, A,
+        bupper, blower, sense)`` (rows of A: equalities then cone rows; bounds first), for
+        benchmarks against a plain solver call; None before the pattern's first daqp step."""
+        pat = self._patterns.get(np.asarray(stance, dtype=bool).tobytes())
+        if pat is None or not isinstance(pat.backend, _DaqpBackend):
+            return None
+        b = pat.backend
+        return tuple(a.copy() for a in (pat.H, pat.g, pat.A, b._bu, b._bl, b._sense))
 
     def advance(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
         """One simulation step with the WBC in the loop (DESIGN trap 14).

@@ -94,6 +94,7 @@ class SRBMeasure:
         self.blocks_fail = blocks_fail
         self._jac_com = np.zeros((3, model.nv))
         self._wrench = np.zeros(6)
+        self._foot_l, self._robot_l = self._foot_of_geom.tolist(), self._robot_geom.tolist()
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -146,19 +147,22 @@ class SRBMeasure:
         precomputed. Read after ``mj_step2`` (trap 14).
         """
         out[:] = 0.0
+        n = data.ncon
+        if n == 0:
+            return out
         con = data.contact
-        wrench = self._wrench
-        for i in range(data.ncon):
-            g1, g2 = int(con.geom1[i]), int(con.geom2[i])
-            k1, k2 = self._foot_of_geom[g1], self._foot_of_geom[g2]
+        wrench, frames = self._wrench, con.frame
+        foot, robot = self._foot_l, self._robot_l  # Python lists: cheap per-contact lookups
+        for i, g1, g2 in zip(range(n), con.geom1.tolist(), con.geom2.tolist(), strict=True):
+            k1, k2 = foot[g1], foot[g2]
             if k1 < 0 and k2 < 0:
                 continue
             mujoco.mj_contactForce(self.model, data, i, wrench)
-            f_world = con.frame[i].reshape(3, 3).T @ wrench[:3]
+            f_world = frames[i].reshape(3, 3).T @ wrench[:3]
             # The contact force acts on geom2 as given and on geom1 with the opposite sign.
-            if k2 >= 0 and not self._robot_geom[g1]:
+            if k2 >= 0 and not robot[g1]:
                 out[k2] += f_world
-            elif k1 >= 0 and not self._robot_geom[g2]:
+            elif k1 >= 0 and not robot[g2]:
                 out[k1] -= f_world
         return out
 
