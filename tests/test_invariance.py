@@ -121,11 +121,14 @@ def test_absolute_tracking_refuses_the_reduction(exact_lin) -> None:
 def test_invariant_law_certificate_is_the_applied_loop(ra_pipeline, ra_spec) -> None:
     """synth.h5's periodic radius (reduced system, Floquet coordinates) equals the radius of
     the law as applied, read off the RobustLaw on the full 16-state linearization."""
-    laws, _ = load_laws(ra_spec, ra_pipeline, ("h2", "hinf"))
+    laws, _ = load_laws(ra_spec, ra_pipeline, ("h2", "hinf", "damper"))
     lin = read_artifact(ra_pipeline / "linearize.h5", "linearize", ra_spec)
     syn = read_artifact(ra_pipeline / "synth.h5", "synth", ra_spec)
     for name, law in laws.items():
         rho = applied_spectral_radius(law, lin["A_cl"], lin["B"], invariant=True)
+        if name == "damper":  # no synthesis: only the stability of the applied loop is claimed
+            assert rho < 1.0
+            continue
         stored = syn.group(name).attrs["periodic_spectral_radius"]
         assert rho == pytest.approx(stored, rel=RHO_RTOL)
         assert rho < 1.0

@@ -113,7 +113,7 @@ def test_validate_cli_writes_groups_and_plots(pipeline):
     assert r.exit_code == 0, r.output
     path = pipeline / "validate" / "srb-push_moderate.h5"
     with h5py.File(path) as h:
-        assert set(h) == {"normal", "h2", "hinf"}
+        assert set(h) == {"normal", "h2", "hinf", "damper"}
         for g in h.values():
             for name in ("t", "x", "u", "u_mpc", "w", "contact"):
                 assert name in g

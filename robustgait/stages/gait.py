@@ -17,6 +17,9 @@ from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec
 
 NAME = "gait"
+#: A relative orbit (re-anchored MPC) whose mean speed misses the command by more than this
+#: fraction is reported: 1e4 on the velocity trotted at 0.41 m/s for 0.5 commanded.
+SPEED_WARN_FRACTION = 0.02
 UPSTREAM: tuple[str, ...] = ()
 
 
@@ -78,6 +81,14 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         "state_layout": "r(3), rdot(3), alpha=roll,pitch,yaw(3), omega body(3)",
         "z_aug_layout": "x with r_xy relative to the reference (12), p_front(2), p_rear(2)",
     }
+    speed = loop.sched.speed_mps + float(orbit.drift_m[0]) / (M * loop.sched.dt_s)
+    g.attrs["mean_speed_mps"] = speed
+    if abs(speed - loop.sched.speed_mps) > SPEED_WARN_FRACTION * max(loop.sched.speed_mps, 0.1):
+        progress(
+            f"warning: the orbit trots at {speed:.3f} m/s against the command "
+            f"{loop.sched.speed_mps:.3f} m/s (a re-anchored MPC has no position term to remove "
+            "a velocity lag; raise mpc.Q_diag on vx, vy)"
+        )
     progress(
         f"orbit: residual {orbit.period_residual:.1e}, margin {orbit.constraint_margin_N:.2f} N, "
         f"observed contraction {orbit.observed_contraction:.4f}/period"
