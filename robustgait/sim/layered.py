@@ -303,6 +303,7 @@ class LayeredLoop:
         self._plan_inputs: tuple = (0, 0.0, np.zeros(12), np.zeros(3), np.zeros((4, 3)))
         self.last_wbc = None
         self.f_real = np.zeros((4, 3))
+        self.touch = (-1, -1, 0)  # SRBMeasure.ground_touches of the last step
         self.w = np.zeros(3)
         self._mpc_ran = False
         self._c0 = 0.0
@@ -484,7 +485,9 @@ class LayeredLoop:
             self._mpc_ran = True
 
     def tick_end(self) -> None:
-        """Second half: WBC (eq. 33), torques and disturbance, ``mj_step2``, contact forces."""
+        """Second half: WBC (eq. 33), torques and disturbance, ``mj_step2``, then one pass over
+        the contacts: the feet's forces (``f_real``) and the fall criterion's touches
+        (``touch``, :meth:`~robustgait.sim.measure.SRBMeasure.scan_contacts`)."""
         data, t_s, timer, T = self.data, self.t_s, self.stats.timer, LoopTimer
         assert self.base_plan is not None
         c = time.perf_counter()
@@ -507,7 +510,7 @@ class LayeredLoop:
         self.last_wbc = out
         mujoco.mj_step2(self.model, data)
         c = timer.add(T.PHYSICS, c)
-        self.meas.foot_forces(data, self.f_real)
+        self.touch = self.meas.scan_contacts(data, self.f_real)
         timer.add(T.CONTACT_FORCES, c)
         self.step_index += 1
 

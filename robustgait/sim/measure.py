@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from robustgait.model.a1_names import LEGS, check_a1_names
+from robustgait.sim.contacts import geom_classes, scan_contacts
 
 __all__ = ["FALL_PENETRATION_TOL_M", "FOOT_ZONE_M", "SRBMeasure", "rpy_of_matrix"]
 
@@ -95,6 +96,16 @@ class SRBMeasure:
         self._jac_com = np.zeros((3, model.nv))
         self._wrench = np.zeros(6)
         self._foot_l, self._robot_l = self._foot_of_geom.tolist(), self._robot_geom.tolist()
+        # The compiled contact pass (robustgait.sim.contacts): elliptic cones only, where
+        # mj_contactForce is a copy of efc_force; pyramidal models keep the Python loop.
+        self.compiled_contacts = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self._classes = geom_classes(
+            self._foot_of_geom, self._robot_geom, self._calf_geom, self._block_geom
+        )
+        self._foot_sites = np.array(self.foot_sites, dtype=np.int64)
+        zone = self.foot_radius_m + FOOT_ZONE_M
+        self._limits = np.array([FALL_PENETRATION_TOL_M, zone * zone, float(blocks_fail)])
+        self._touch = np.zeros(3, dtype=np.int64)
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -140,11 +151,30 @@ class SRBMeasure:
         return np.sqrt((d * d).sum(axis=1))
 
     # ------------------------------------------------------------------ contacts
+    def scan_contacts(self, data: mujoco.MjData, forces: np.ndarray) -> tuple[int, int, int]:
+        """:meth:`foot_forces` into ``forces`` (4, 3) and :meth:`ground_touches`, in one pass.
+
+        What the 1 kHz loop calls after ``mj_step2``: one compiled loop over the contacts
+        (:func:`robustgait.sim.contacts.scan_contacts`) on a model with elliptic cones, the
+        two Python methods otherwise. Returns the triple of :meth:`ground_touches`.
+        """
+        if not self.compiled_contacts:
+            self.foot_forces(data, forces)
+            return self.ground_touches(data)
+        con, touch = data.contact, self._touch
+        self._limits[2] = float(self.blocks_fail)
+        scan_contacts(
+            con.geom, con.efc_address, con.dim, con.frame, con.dist, con.pos, data.efc_force,
+            data.site_xpos, self._classes, self._foot_sites, self._limits, forces, touch,
+        )  # fmt: skip
+        return int(touch[0]), int(touch[1]), int(touch[2])
+
     def foot_forces(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
         """Ground-reaction forces on the four feet (4, 3), world axes, written into ``out``.
 
         The same sum as :func:`robustgait.sim.a1.foot_forces_world`, with the geom lookups
-        precomputed. Read after ``mj_step2`` (trap 14).
+        precomputed; works for any friction cone (``mj_contactForce``). Read after
+        ``mj_step2`` (trap 14).
         """
         out[:] = 0.0
         n = data.ncon

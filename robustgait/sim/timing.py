@@ -17,7 +17,8 @@ per-call samples of the two QPs for medians:
 ``wbc_solve``             the WBC QP solve
 ``wbc_output``            the WBC's output record and its opt-in diagnostics (q̈, no-slip)
 ``probe``                 the opt-in force-transmission probe (trap 20)
-``contact_forces``        the feet's contact forces after ``mj_step2``
+``contact_forces``        one pass over the contacts after ``mj_step2``: the feet's forces and
+                          the fall criterion's non-foot touches
 ``disturbance``           the disturbance force on the COM
 ``logging``               the validation's recorder (per sample and per tick)
 ``checks``                the validation's failure checks

@@ -289,7 +289,7 @@ def run_a1_trial(
             c = clock()
             rec.accumulate(loop)
             c = timer.add(LoopTimer.LOGGING, c)
-            g_robot, g_world, n_stumble = loop.meas.ground_touches(loop.data)
+            g_robot, g_world, n_stumble = loop.touch  # scanned with the contact forces
             stumble_steps += n_stumble > 0
             if g_robot >= 0:
                 outcome = Outcome(
