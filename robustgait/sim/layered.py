@@ -28,6 +28,7 @@ after ``mj_step2``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Literal
@@ -40,7 +41,7 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
 from robustgait.model.schedule import TrotSchedule, raibert_foothold
-from robustgait.model.srb import SRBParams, cross3
+from robustgait.model.srb import SRBParams
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
 from robustgait.sim.measure import SRBMeasure
@@ -65,6 +66,15 @@ BASE_TARGETS: tuple[str, ...] = ("mpc_prediction", "orbit", "reference")
 STEP_TIME_EPS_S = 1e-9  # k dt is compared with i h in floating point; far below h = 1 ms
 DEADLINE_S = 1e-3  # one WBC period: a tick whose control computation is longer misses it
 CONTACT_FORCE_MIN_N = 5.0  # a foot carries load (measured contact) above this normal force
+TICK_RECORD: tuple[tuple[str, tuple[int, ...]], ...] = (
+    ("f_real", (4, 3)),
+    ("f_wbc", (4, 3)),
+    ("tau", (12,)),
+    ("w", (3,)),
+    ("wbc_delta_norm", ()),
+)
+"""Layout of ``LayeredLoop.tick_record``: the 1 ms quantities, one vector per step."""
+TICK_RECORD_SIZE = 40
 
 
 class LayeredConfigError(ValueError):
@@ -286,6 +296,10 @@ class LayeredLoop:
         data.qpos[2] -= lowest - self.config.ground_height_m
         mujoco.mj_forward(model, data)
         self.data = data
+        tr = self.meas.trunk  # views into MjData's buffers (valid for the life of ``data``)
+        self._xfrc, self._com_view, self._xipos_view = (
+            data.xfrc_applied[tr], data.subtree_com[tr], data.xipos[tr]
+        )
         self.ref0_xy = self.meas.com(data)[0:2].copy()
         self.ref_xy = self.ref0_xy.copy()  # reference position at t_ref_s
         self.t_ref_s = 0.0
@@ -302,9 +316,13 @@ class LayeredLoop:
         self.mpc_active = False
         self._plan_inputs: tuple = (0, 0.0, np.zeros(12), np.zeros(3), np.zeros((4, 3)))
         self.last_wbc = None
-        self.f_real = np.zeros((4, 3))
+        # The 1 ms quantities a log averages, written in place each step (TICK_RECORD order):
+        # realized foot forces, the WBC's forces, torques, disturbance, |delta| (0 on fallback).
+        self.tick_record = np.zeros(TICK_RECORD_SIZE)
+        self.f_real = self.tick_record[0:12].reshape(4, 3)
+        self.w = self.tick_record[36:39]
+        self._f_wbc_record = self.tick_record[12:24].reshape(4, 3)
         self.touch = (-1, -1, 0)  # SRBMeasure.ground_touches of the last step
-        self.w = np.zeros(3)
         self._mpc_ran = False
         self._c0 = 0.0
         self._tg, self._tg_probe = WBCTargets.packed(), WBCTargets.packed()
@@ -458,17 +476,19 @@ class LayeredLoop:
         """Disturbance force as a pure force at the whole-robot COM, via ``xfrc_applied``.
 
         MuJoCo applies ``xfrc_applied`` at the body's own COM (the trunk's ``xipos``); the
-        couple ``(r_com - xipos) x f`` moves its line of action through the robot's COM.
+        couple ``(r_com - xipos) x f`` moves its line of action through the robot's COM. Scalar
+        math on floats (the products of :func:`~robustgait.model.srb.cross3`, in its order).
         """
-        w = np.asarray(self.disturbance(t_s), dtype=float)
-        self.w = w
-        tr = self.meas.trunk
-        xf = self.data.xfrc_applied[tr]
-        xf[0:3] = w
-        if w.any():
-            xf[3:6] = cross3(self.data.subtree_com[tr] - self.data.xipos[tr], w)
+        w = self.disturbance(t_s)
+        self.w[:] = w
+        wx, wy, wz = self.w.tolist()
+        if wx or wy or wz:
+            cx, cy, cz = self._com_view.tolist()
+            px, py, pz = self._xipos_view.tolist()
+            ax, ay, az = cx - px, cy - py, cz - pz
+            self._xfrc[:] = (wx, wy, wz, ay * wz - az * wy, az * wx - ax * wz, ax * wy - ay * wx)
         else:
-            xf[3:6] = 0.0
+            self._xfrc[:] = 0.0
 
     def tick_begin(self) -> None:
         """First half of a 1 ms step: ``mj_step1``, then the MPC update if a sample is due.
@@ -497,6 +517,11 @@ class LayeredLoop:
         wbc_s = out.build_time_s + out.solve_time_s
         timer.total_s[T.WBC_BUILD] += out.build_time_s
         timer.total_s[T.WBC_SOLVE] += out.solve_time_s
+        rec = self.tick_record
+        np.copyto(self._f_wbc_record, out.f)
+        rec[24:36] = out.tau
+        delta = out.delta_norm
+        rec[39] = delta if math.isfinite(delta) else 0.0  # NaN on a fallback: counted as 0
         c1 = timer.add(T.WBC_OUTPUT, c + wbc_s)
         timer.wbc_s.append(wbc_s)
         data.ctrl[:] = out.tau

@@ -38,6 +38,8 @@ from robustgait.sim.a1 import LEGS, Payload, load_scene
 from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.layered import (
     CONTACT_FORCE_MIN_N,
+    TICK_RECORD,
+    TICK_RECORD_SIZE,
     LayeredConfig,
     LayeredLoop,
     deadline_misses,
@@ -72,73 +74,97 @@ def build_scene(scenario: Scenario, model_path: str | Path | None = None) -> muj
 
 
 class _Recorder:
-    """Rows at every MPC sample; interval means of the 1 ms quantities."""
+    """Rows at every MPC sample and interval means of the 1 ms quantities, preallocated.
 
-    #: 1 ms quantities averaged over an MPC interval: name, shape (slices of one vector).
-    MEANS: tuple[tuple[str, tuple[int, ...]], ...] = (
-        ("f_real", (4, 3)),
-        ("f_wbc", (4, 3)),
-        ("tau", (12,)),
-        ("w", (3,)),
-        ("wbc_delta_norm", ()),
+    Every sample writes one row of a float matrix in place (its columns are the fields of
+    :attr:`SAMPLES`, in order); the 1 ms quantities are the loop's ``tick_record``
+    (:data:`~robustgait.sim.layered.TICK_RECORD`), summed each step and averaged per interval.
+    """
+
+    #: instantaneous values at each MPC sample: name, shape (columns of one row, in order)
+    SAMPLES: tuple[tuple[str, tuple[int, ...]], ...] = (
+        ("t", ()),
+        ("base_pos", (3,)),  # base_pos, base_quat, q_joint: qpos[0:19]
+        ("base_quat", (4,)),
+        ("q_joint", (12,)),
+        ("base_vel", (3,)),  # base_vel, base_omega: qvel[0:6]
+        ("base_omega", (3,)),
+        ("com", (3,)),
+        ("x_srb", (12,)),
+        ("z", (16,)),
+        ("ref_xy", (2,)),
+        ("v", (12,)),
+        ("f_des", (4, 3)),
+        ("contact", (4,)),
+        ("mpc_margin", ()),
+        ("mpc_constraint_active", ()),
     )
+    BOOLEAN = frozenset({"contact", "mpc_constraint_active"})
 
-    def __init__(self) -> None:
-        self.rows: dict[str, list[np.ndarray | float]] = {}
-        self._acc = np.zeros(40)
-        self._n = 0
-
-    def _add(self, key: str, value: np.ndarray | float) -> None:
-        self.rows.setdefault(key, []).append(value)
+    def __init__(self, n_samples: int) -> None:
+        self._rows = np.zeros((n_samples, _width(self.SAMPLES)))
+        self._means = np.zeros((n_samples, TICK_RECORD_SIZE))
+        self._acc = np.zeros(TICK_RECORD_SIZE)
+        self._i = 0  # rows written
+        self._j = 0  # intervals closed
+        self._n = 0  # steps summed in the open interval
 
     def close_interval(self) -> None:
         if self._n == 0:
             return
-        mean = self._acc / self._n
-        i = 0
-        for key, shape in self.MEANS:
-            size = int(np.prod(shape))
-            self._add(key, mean[i : i + size].reshape(shape) if shape else float(mean[i]))
-            i += size
+        np.divide(self._acc, self._n, out=self._means[self._j])
+        self._j += 1
         self._acc[:] = 0.0
         self._n = 0
 
     def sample(self, loop: LayeredLoop, t_s: float) -> None:
         """Instantaneous values at the MPC sample (kinematics current: after mj_step1)."""
         self.close_interval()
-        d, meas = loop.data, loop.meas
-        self._add("t", t_s)
-        self._add("base_pos", d.qpos[0:3].copy())
-        self._add("base_quat", d.qpos[3:7].copy())
-        self._add("base_vel", d.qvel[0:3].copy())
-        self._add("base_omega", d.qvel[3:6].copy())
-        self._add("q_joint", d.qpos[7:19].copy())
-        self._add("com", meas.com(d))
-        self._add("x_srb", loop.x.copy())
-        self._add("z", loop.z.copy())
-        self._add("ref_xy", loop.reference_xy(t_s))
-        self._add("v", loop.v.copy())
-        self._add("f_des", loop.f_des.copy())
-        self._add("contact", loop.contact.copy())
-        self._add("mpc_margin", loop.mpc_margin_N)
-        self._add("mpc_constraint_active", loop.mpc_active)
+        d = loop.data
+        r = self._rows[self._i]
+        r[0] = t_s
+        r[1:20] = d.qpos[0:19]
+        r[20:26] = d.qvel[0:6]
+        r[26:29] = d.subtree_com[loop.meas.trunk]
+        r[29:41] = loop.x
+        r[41:57] = loop.z
+        r[57:59] = loop.reference_xy(t_s)
+        r[59:71] = loop.v
+        r[71:83] = loop.f_des.reshape(12)
+        r[83:87] = loop.contact
+        r[87] = loop.mpc_margin_N
+        r[88] = loop.mpc_active
+        self._i += 1
 
     def accumulate(self, loop: LayeredLoop) -> None:
         """1 ms quantities after mj_step2: realized and WBC forces, torques, disturbance."""
-        out = loop.last_wbc
-        acc = self._acc
-        acc[0:12] += loop.f_real.ravel()
-        acc[12:24] += out.f.ravel()
-        acc[24:36] += out.tau
-        acc[36:39] += loop.w
-        if math.isfinite(out.delta_norm):
-            acc[39] += out.delta_norm
+        np.add(self._acc, loop.tick_record, out=self._acc)
         self._n += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
         self.close_interval()
-        n = min(len(v) for v in self.rows.values()) if self.rows else 0
-        return {k: np.asarray(v[:n]) for k, v in self.rows.items()}
+        n = min(self._i, self._j)
+        out = _columns(self._rows[:n], self.SAMPLES)
+        out.update(_columns(self._means[:n], TICK_RECORD))
+        for key in self.BOOLEAN:
+            out[key] = out[key].astype(bool)
+        return out
+
+
+def _width(fields: tuple[tuple[str, tuple[int, ...]], ...]) -> int:
+    return sum(math.prod(shape) for _, shape in fields)
+
+
+def _columns(
+    rows: np.ndarray, fields: tuple[tuple[str, tuple[int, ...]], ...]
+) -> dict[str, np.ndarray]:
+    """The fields of a row matrix as arrays (n, *shape), copies."""
+    out, i = {}, 0
+    for key, shape in fields:
+        size = math.prod(shape)
+        out[key] = rows[:, i : i + size].reshape((rows.shape[0], *shape)).copy()
+        i += size
+    return out
 
 
 def _check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str:
@@ -261,7 +287,7 @@ def run_a1_trial(
         recorder_video = VideoRecorder(model, Path(video))
     if viewer:
         view = open_viewer_fn(model, loop.data)
-    rec = _Recorder()
+    rec = _Recorder(int(math.ceil(T / loop.dt)) + 2)  # samples k dt <= T, and one spare
     n_steps = int(round(T / loop.h))
     outcome = Outcome(True)
     next_progress = PROGRESS_EVERY_S
