@@ -92,3 +92,13 @@ def test_another_mjcf_gets_the_same_terrain_and_payload(tmp_path) -> None:
             h = mujoco.mj_name2id(theirs, mujoco.mjtObj.mjOBJ_GEOM, name)
             np.testing.assert_allclose(theirs.geom_size[h], ours.geom_size[g], MJCF_DIGITS_RTOL)
             np.testing.assert_allclose(theirs.geom_pos[h], ours.geom_pos[g], MJCF_DIGITS_RTOL)
+
+
+def test_one_legs_reach_equals_the_vector_of_all() -> None:
+    model = _long_calf_model()
+    data = _standing(model, FOOT_SINK_M)
+    data.qpos[7:] += np.linspace(-0.3, 0.3, 12)
+    mujoco.mj_forward(model, data)
+    meas = SRBMeasure(model)
+    reach = meas.leg_reach(data)
+    assert [meas.leg_reach_of(data, leg) for leg in range(4)] == reach.tolist()

@@ -150,6 +150,13 @@ class SRBMeasure:
         d = data.site_xpos[self.foot_sites] - data.xpos[self.hip_bodies]
         return np.sqrt((d * d).sum(axis=1))
 
+    def leg_reach_of(self, data: mujoco.MjData, leg: int) -> float:
+        """:meth:`leg_reach` of one leg (scalar math: the failure check runs every sample)."""
+        fx, fy, fz = data.site_xpos[self.foot_sites[leg]].tolist()
+        hx, hy, hz = data.xpos[self.hip_bodies[leg]].tolist()
+        dx, dy, dz = fx - hx, fy - hy, fz - hz
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
+
     # ------------------------------------------------------------------ contacts
     def scan_contacts(self, data: mujoco.MjData, forces: np.ndarray) -> tuple[int, int, int]:
         """:meth:`foot_forces` into ``forces`` (4, 3) and :meth:`ground_touches`, in one pass.

@@ -171,17 +171,17 @@ def _check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str
     """The first failure criterion that the current state violates, or ''."""
     f = spec.failure
     x = loop.x
-    if not np.all(np.isfinite(loop.data.qpos)):
+    if not math.isfinite(float(loop.data.qpos.sum())):  # NaN or inf if an entry is (or on overflow: diverged too)
         return "simulation diverged (state not finite)"
     tilt = max(abs(x[6]), abs(x[7]))
     if tilt > f.max_tilt_rad:
         return f"tilt {math.degrees(tilt):.0f} deg beyond the limit"
     if not f.com_height_min_m <= x[2] <= f.com_height_max_m:
         return f"COM height {x[2]:.3f} m outside the band"
-    reach = loop.meas.leg_reach(loop.data)
-    for leg in np.flatnonzero(stance):
-        if reach[leg] > f.max_leg_reach_m:
-            return f"foot {LEGS[leg]} {reach[leg]:.2f} m from its hip (reach)"
+    for leg in np.flatnonzero(stance).tolist():
+        reach = loop.meas.leg_reach_of(loop.data, leg)
+        if reach > f.max_leg_reach_m:
+            return f"foot {LEGS[leg]} {reach:.2f} m from its hip (reach)"
     return ""
 
 
@@ -293,8 +293,10 @@ def run_a1_trial(
     next_progress = PROGRESS_EVERY_S
     stumble_steps = 0
     bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    warnings = loop.data.warning.number  # a view of MuJoCo's warning counters
     wall0 = time.perf_counter()
     timer, clock = loop.stats.timer, time.perf_counter
+    extras = recorder_video is not None or view is not None or progress is not None
     try:
         for _ in range(n_steps):
             try:
@@ -324,10 +326,12 @@ def run_a1_trial(
                     f"{_geom_name(model, g_robot)} touched the {_geom_name(model, g_world)}",
                 )
                 break
-            if loop.data.warning[bad_qacc].number > 0:
+            if warnings[bad_qacc] > 0:
                 outcome = Outcome(False, loop.t_s, "simulation diverged (bad acceleration)")
                 break
             timer.add(LoopTimer.CHECKS, c)
+            if not extras:
+                continue
             if recorder_video is not None:
                 recorder_video.maybe_frame(loop.data, loop.meas.trunk)
             if view is not None:
