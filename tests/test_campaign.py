@@ -238,3 +238,25 @@ def test_a_lost_worker_is_retried_and_counted_once(tmp_path, kind: str) -> None:
         ex.close()
     assert marker.exists()  # a worker really died
     assert sorted(got) == list(range(6))
+
+
+def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) -> None:
+    """Campaigns keep outcomes only: the runner turns the opt-in diagnostics off (issue 9)
+    even where the spec leaves them on for single runs."""
+    import robustgait.validation.a1 as a1
+    from robustgait.control.robust_law import RobustLaw
+    from robustgait.validation.runner import TrialTask, run_trial
+
+    class Seen(Exception):
+        pass
+
+    def spy(*args, config=None, **kwargs):
+        raise Seen(config.diagnostics)
+
+    monkeypatch.setattr(a1, "run_a1_trial", spy)
+    assert spec.a1.diagnostics
+    law = RobustLaw.zero(np.zeros((spec.gait.period_samples, 16)), np.ones((60, 4), bool))
+    task = TrialTask(spec, "a1", "random_force", "normal", 0, 60.0, law, np.zeros(16))
+    with pytest.raises(Seen) as seen:
+        run_trial(task)
+    assert seen.value.args == (False,)

@@ -171,7 +171,8 @@ def _check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str
     """The first failure criterion that the current state violates, or ''."""
     f = spec.failure
     x = loop.x
-    if not math.isfinite(float(loop.data.qpos.sum())):  # NaN or inf if an entry is (or on overflow: diverged too)
+    # the sum is NaN or inf if an entry is (or on overflow, which is a divergence too)
+    if not math.isfinite(float(loop.data.qpos.sum())):
         return "simulation diverged (state not finite)"
     tilt = max(abs(x[6]), abs(x[7]))
     if tilt > f.max_tilt_rad:

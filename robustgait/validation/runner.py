@@ -28,7 +28,7 @@ import json
 import math
 import re
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -181,9 +181,13 @@ def run_trial(task: TrialTask) -> TrialRecord:
         t, com = log.data["t"], log.data["x"][:, 0:3]
         simulated = float(log.attrs["duration_s"])
     else:
+        from robustgait.sim.layered import layered_config_from_spec
         from robustgait.validation.a1 import run_a1_trial
 
-        log = run_a1_trial(spec, sc, task.law, model_path=task.model_path)
+        # A campaign keeps outcomes only: the per-tick diagnostics (WBC q̈, no-slip residual,
+        # transmission probe) change no control (tests/test_layered.py) and are off here.
+        config = replace(layered_config_from_spec(spec), diagnostics=False)
+        log = run_a1_trial(spec, sc, task.law, model_path=task.model_path, config=config)
         t, com = log.data["t"], log.data["com"]
         simulated = float(log.attrs["simulated_s"])
     wall = time.perf_counter() - wall0
