@@ -24,12 +24,14 @@ dtype, which is how the exact Jacobian differentiates through the QP (DESIGN.md 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
-from robustgait.control.qp import Backend, QPResult, QPSolver
+from robustgait.control import mpc_kernels
+from robustgait.control.qp import ACTIVE_TOL, Backend, QPResult, QPSolver
 from robustgait.model.invariance import reanchor
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
 from robustgait.model.srb import NX, A_op, SRBParams, d_op, rotation_z
@@ -40,6 +42,13 @@ N_PER_STEP = 6  # two stance legs x 3 force components
 
 class MPCError(RuntimeError):
     """The MPC QP failed; the message names the sample, the solver status and a remedy."""
+
+
+def _qp_failed(k: int, status: str) -> MPCError:
+    return MPCError(
+        f"MPC QP failed at sample {k} with status '{status}'; the state left the "
+        "region where the QP is feasible (check the spec's weights, friction and speed)"
+    )
 
 
 @dataclass(frozen=True)
@@ -172,6 +181,35 @@ class ConvexMPC:
             self._t_td.append((switch[0] if switch.size else 0) * dt)
             self._new_legs.append(np.array(other))
         self._u0_idx = [(3 * legs[0][:, None] + np.arange(3)).ravel() for legs in self._legs]
+        self._fast_constants()
+
+    def _fast_constants(self) -> None:
+        """Stacked constants and buffers of the compiled float64 + daqp path (:meth:`solve`)."""
+        n, sched = N_PER_STEP * self.N, self.sched
+        self.fast = self.solver.backend == "daqp"  # False: always the general path
+        self._k_t_td = np.array(self._t_td, dtype=float)
+        self._k_new_legs = np.array(self._new_legs, dtype=np.int64)
+        self._k_slots = np.array(self._slots, dtype=np.int64)
+        self._k_H_L = np.ascontiguousarray(np.array(self._H_L))
+        self._k_g_L0 = np.ascontiguousarray(np.array(self._g_L0))
+        self._k_u0_idx = np.array(self._u0_idx, dtype=np.int64)
+        self._k_legs0 = np.array([legs[0] for legs in self._legs], dtype=np.int64)
+        self._k_Gi = self.dt * self.params.inertia_inv
+        self._k_D = np.ascontiguousarray(self._D)
+        self._k_g_Lx = np.ascontiguousarray(self._g_Lx)
+        self._k_y_x = np.ascontiguousarray(self._y_x)
+        self._k_y_0 = np.ascontiguousarray(self._y_0)
+        self._k_offsets = np.ascontiguousarray(self.params.foot_offsets_m, dtype=float)
+        self._k_half_t = 0.5 * sched.stance_time_s  # the grouping of raibert_foothold
+        self._k_bupper = np.concatenate([self.ub, self.h])
+        self._k_blower = np.concatenate([self.lb, np.full(self.h.shape[0], -1e30)])
+        self._k_H, self._k_g = np.zeros((n, n)), np.zeros(n)
+        self._k_zero_v = np.zeros(12)
+        if self.fast:
+            import daqp
+
+            self._daqp_solve = daqp.solve
+            mpc_kernels.warm_up()  # compiled (or loaded from numba's cache) before any timing
 
     # ------------------------------------------------------------------------------------
     def _stance_footholds(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:
@@ -235,19 +273,66 @@ class ConvexMPC:
         exactly v and leaves the rest of the plan unchanged (so the linearization's B_k is
         the right input matrix); where the cone or a bound binds, the QP keeps it (trap 7).
         """
+        if (
+            self.fast
+            and x.dtype == np.float64
+            and stance_xy.dtype == np.float64
+            and (v_offset is None or v_offset.dtype == np.float64)
+        ):
+            return self._solve_fast(k, x, stance_xy, v_offset)
+        return self.solve_general(k, x, stance_xy, v_offset)
+
+    def solve_general(
+        self,
+        k: int,
+        x: np.ndarray,
+        stance_xy: np.ndarray,
+        v_offset: np.ndarray | None = None,
+    ) -> MPCSolution:
+        """:meth:`solve` by the numpy build (:meth:`build`) and :class:`QPSolver`: any dtype
+        of the build, any backend. The reference of the compiled path."""
         data = self.build(k, x, stance_xy)
         g = data.g
         if v_offset is not None:
             g = g - data.H[:, :N_PER_STEP] @ v_offset[self._u0_idx[k % self.sched.M]]
         res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
-            raise MPCError(
-                f"MPC QP failed at sample {k} with status '{res.status}'; the state left the "
-                "region where the QP is feasible (check the spec's weights, friction and speed)"
-            )
+            raise _qp_failed(k, res.status)
         return MPCSolution(
             u0=self.first_input(data, res.x), U=res.x, qp=res, margin_N=self.margin(res.x)
         )
+
+    def _solve_fast(
+        self, k: int, x: np.ndarray, stance_xy: np.ndarray, v_offset: np.ndarray | None
+    ) -> MPCSolution:
+        """:meth:`solve` for float64 input and daqp: the build of :meth:`build` (and the cost
+        offset) compiled (:func:`~robustgait.control.mpc_kernels.build_qp`), one plain
+        ``daqp.solve``, the outputs compiled. ``tests/test_mpc_fast.py`` checks it against
+        :meth:`solve_general`."""
+        km = k % self.sched.M
+        H, g = self._k_H, self._k_g
+        use_v = v_offset is not None
+        mpc_kernels.build_qp(
+            np.ascontiguousarray(x), np.ascontiguousarray(stance_xy), km, self.reanchored,
+            v_offset if use_v else self._k_zero_v, use_v, self._k_t_td, self._k_new_legs,
+            self._k_slots, self._k_offsets, self._k_half_t, self.sched.raibert_gain_s,
+            self.sched.speed_mps, self._k_Gi, self._k_H_L, self._k_g_L0, self._k_D, self._k_g_Lx,
+            self._k_y_x, self._k_y_0, self._k_u0_idx, H, g,
+        )  # fmt: skip
+        t0 = time.perf_counter()
+        U, _f, flag, info = self._daqp_solve(H, g, self.G, self._k_bupper, self._k_blower)
+        solve_s = time.perf_counter() - t0
+        if flag != 1:
+            raise _qp_failed(k, f"daqp_exitflag_{flag}")
+        U = np.asarray(U)
+        n, p = H.shape[0], self.G.shape[0]
+        act_b, act_r, u0 = np.empty(n, dtype=bool), np.empty(p, dtype=bool), np.empty(12)
+        margin = mpc_kernels.qp_outputs(
+            U, np.asarray(info["lam"]), ACTIVE_TOL, self._k_legs0[km], self.mu_c, self.f_max,
+            act_b, act_r, u0,
+        )  # fmt: skip
+        qp = QPResult(U, "optimal", act_b, act_r, solve_s)
+        return MPCSolution(u0=u0, U=U, qp=qp, margin_N=float(margin))
 
     def project(self, u: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, bool]:
         """Project forces (12,) onto the friction pyramid and bounds; swing legs get zero.
