@@ -17,6 +17,7 @@ projected on the cone) is the caller's choice (:class:`~robustgait.spec.Validate
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -61,9 +62,14 @@ class RobustLaw:
         P = self.Lambda_inv.shape[0] - 1
         return self.K @ (self.Lambda_inv[k % P] @ self.error(k, z))
 
+    @cached_property
+    def _stance_mask(self) -> np.ndarray:
+        """(M, 12) bool: the force components of each sample's stance legs."""
+        return np.repeat(self.contact, 3, axis=1)
+
     def __call__(self, k: int, z: np.ndarray) -> np.ndarray:
         v = self.raw(k, z)
-        v = v * np.repeat(self.contact[k % self.M], 3)
+        v = v * self._stance_mask[k % self.M]
         if self.v_max_N is not None:
             peak = float(np.abs(v).max())
             if peak > self.v_max_N:

@@ -8,6 +8,7 @@ two foothold "slots" of the linearized state (DESIGN.md trap 1) keep their meani
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -45,9 +46,15 @@ class TrotSchedule:
         return PAIR_A if (k % self.M) < self.half else PAIR_B
 
     def contact(self, k: int) -> np.ndarray:
-        c = np.zeros(4, dtype=bool)
-        c[list(self.stance_legs(k))] = True
-        return c
+        """Contact flags (4,) of sample k (a new array; the caller may change it)."""
+        return self._contact_rows[k % self.M].copy()
+
+    @cached_property
+    def _contact_rows(self) -> np.ndarray:
+        table = np.zeros((self.M, 4), dtype=bool)
+        for k in range(self.M):
+            table[k, list(self.stance_legs(k))] = True
+        return table
 
     def is_touchdown(self, k: int) -> bool:
         """True when sample k starts a new stance phase."""
@@ -75,6 +82,29 @@ def raibert_foothold(
     d = params.foot_offsets_m[leg] @ rotation_z(psi)[0:2, 0:2].T
     v_des = np.array([sched.speed_mps, 0.0])
     return r_xy + d + 0.5 * sched.stance_time_s * v_xy + sched.raibert_gain_s * (v_xy - v_des)
+
+
+def raibert_foothold_xy(
+    params: SRBParams,
+    sched: TrotSchedule,
+    leg: int,
+    r_x: float,
+    r_y: float,
+    v_x: float,
+    v_y: float,
+    cos_psi: float,
+    sin_psi: float,
+) -> tuple[float, float]:
+    """:func:`raibert_foothold` of one leg on Python floats (the layered loop's swing re-plan,
+    where numpy's per-call overhead exceeds the arithmetic): the same formula, term by term."""
+    o_x, o_y = params.foot_offsets_m[leg].tolist()
+    half_t, k_v = 0.5 * sched.stance_time_s, sched.raibert_gain_s
+    d_x = o_x * cos_psi + o_y * -sin_psi
+    d_y = o_x * sin_psi + o_y * cos_psi
+    return (
+        r_x + d_x + half_t * v_x + k_v * (v_x - sched.speed_mps),
+        r_y + d_y + half_t * v_y + k_v * (v_y - 0.0),
+    )
 
 
 def reference_horizon(params: SRBParams, sched: TrotSchedule, n: int) -> np.ndarray:

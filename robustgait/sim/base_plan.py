@@ -11,10 +11,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robustgait.control.mpc_kernels import srb_prediction
 from robustgait.control.wbc import matrix_from_rpy
 from robustgait.model.srb import SRBParams, cross3, euler_rates
 
-__all__ = ["BasePlan", "orbit_plan", "plan", "reference_plan", "srb_prediction_plan"]
+__all__ = [
+    "BasePlan",
+    "orbit_plan",
+    "plan",
+    "reference_plan",
+    "srb_prediction_plan",
+    "srb_prediction_plan_numpy",
+]
 
 
 @dataclass
@@ -46,6 +54,29 @@ def plan(
 
 
 def srb_prediction_plan(
+    p: SRBParams,
+    ground_z_m: float,
+    dt: float,
+    t_s: float,
+    x: np.ndarray,
+    r_abs: np.ndarray,
+    f_des: np.ndarray,
+    feet: np.ndarray,
+    contact: np.ndarray,
+) -> BasePlan:
+    """``mpc_prediction``: the SRB dynamics (eq. 1) under f_des from the measured state, what
+    the MPC's model predicts for the sample, to second order in time. Compiled
+    (:func:`~robustgait.control.mpc_kernels.srb_prediction`, float64 input);
+    :func:`srb_prediction_plan_numpy` is the same in numpy."""
+    P0, P1, P2 = np.empty(18), np.empty(18), np.empty(18)
+    srb_prediction(
+        p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, ground_z_m, dt, x, r_abs, f_des, feet,
+        contact, P0, P1, P2,
+    )  # fmt: skip
+    return BasePlan(t_s, P0, P1, P2)
+
+
+def srb_prediction_plan_numpy(
     p: SRBParams,
     ground_z_m: float,
     dt: float,

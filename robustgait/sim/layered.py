@@ -28,6 +28,7 @@ after ``mj_step2``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Literal
@@ -39,7 +40,7 @@ from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
-from robustgait.model.schedule import TrotSchedule, raibert_foothold
+from robustgait.model.schedule import TrotSchedule, raibert_foothold_xy
 from robustgait.model.srb import SRBParams, cross3
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
@@ -342,7 +343,8 @@ class LayeredLoop:
         ref = self.reference_xy(t_s)
         x = meas.srb_state(data, ref)
         legs = sched.stance_legs(k)
-        stance_xy = meas.footholds_xy(data, legs, ref)
+        feet = meas.feet(data)
+        stance_xy = feet[legs, 0:2] - ref  # meas.footholds_xy(data, legs, ref)
         z = np.concatenate([x, stance_xy.reshape(-1)])
         v = self.law(k, z[: self.law.n]) * self.law_weight(t_s)
         tq = time.perf_counter()
@@ -358,24 +360,29 @@ class LayeredLoop:
         # an inequality of the first input (8 cone rows, 6 bounds) is active (trap 7)
         self.mpc_active = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
         # Swing legs: lift-off (stance -> swing) starts a curve from the current foot position.
-        feet = meas.feet(data)
+        t_lo = k * self.dt
         T_sw = sched.half * self.dt
-        for leg in range(4):
-            if not contact[leg] and leg not in self.swing:
-                t_lo = k * self.dt
-                self.swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
-            elif contact[leg]:
-                self.swing.pop(leg, None)
+        swing = self.swing
+        for leg, c in enumerate(contact.tolist()):
+            if c:
+                swing.pop(leg, None)
+            elif leg not in swing:
+                swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
         # Re-plan the touchdown point from the current state (Raibert, at the predicted COM).
         r_abs = x[0:3].copy()
         r_abs[0:2] += ref
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
-        for leg, sw in self.swing.items():
-            lead = max(0.0, sw.t_td_s - t_s)
-            r_td = r_abs[0:2] + x[3:5] * lead
-            xy = raibert_foothold(self.params, sched, leg, r_td, x[3:5], x[8])
-            sw.p1 = np.array([xy[0], xy[1], p_z])
-            sw.p1_l = sw.p1.tolist()
+        if swing:
+            r0, r1 = r_abs[0].item(), r_abs[1].item()
+            _, _, _, v0, v1, _, _, _, psi = x[0:9].tolist()
+            c_psi, s_psi = math.cos(psi), math.sin(psi)
+            for leg, sw in swing.items():
+                lead = max(0.0, sw.t_td_s - t_s)
+                xy = raibert_foothold_xy(
+                    self.params, sched, leg, r0 + v0 * lead, r1 + v1 * lead, v0, v1, c_psi, s_psi
+                )
+                sw.p1_l = [xy[0], xy[1], p_z]
+                sw.p1 = np.array(sw.p1_l)
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
         self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z

@@ -116,16 +116,21 @@ class SRBMeasure:
         ``ref_xy`` (2,) is the horizontal reference position r_ref; z stays absolute.
         """
         x = np.empty(12)
-        x[0:3] = data.subtree_com[self.trunk]
+        tr = self.trunk
+        x[0:3] = data.subtree_com[tr]
         x[0:2] -= ref_xy
-        x[3:6] = self.com_velocity(data)
-        x[6:9] = self.rpy(data)
+        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, tr)
+        np.matmul(self._jac_com, data.qvel, out=x[3:6])  # com_velocity
+        R = data.xmat[tr].tolist()  # rpy_of_matrix of the trunk's rotation, row-major
+        x[6] = math.atan2(R[7], R[8])
+        x[7] = math.asin(max(-1.0, min(1.0, -R[6])))
+        x[8] = math.atan2(R[3], R[0])
         x[9:12] = data.qvel[3:6]  # free joint: angular velocity in the body frame
         return x
 
     def feet(self, data: mujoco.MjData) -> np.ndarray:
-        """Foot-sphere centres (4, 3), world, m."""
-        return data.site_xpos[self.foot_sites].copy()
+        """Foot-sphere centres (4, 3), world, m (a new array)."""
+        return data.site_xpos[self.foot_sites]
 
     def footholds_xy(
         self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray

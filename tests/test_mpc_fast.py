@@ -1,0 +1,165 @@
+"""The compiled MPC sample path (issue 9) against the numpy code it replaces.
+
+``ConvexMPC.solve`` takes a compiled build and one plain daqp call for float64 input
+(:mod:`robustgait.control.mpc_kernels`); ``ConvexMPC.solve_general`` is the numpy build with
+:class:`~robustgait.control.qp.QPSolver`, the path of complex input and the other backends.
+The two must give the same QP, the same active set and the same forces on the orbit and off
+it; every other kernel of the MPC sample (base plan, footholds, state reader) is checked
+against its numpy form.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robustgait.control import mpc_kernels
+from robustgait.control.mpc import ConvexMPC, MPCError
+from robustgait.control.robust_law import RobustLaw
+from robustgait.model.schedule import TrotSchedule, raibert_foothold, raibert_foothold_xy
+from robustgait.model.srb import NX, SRBParams
+from robustgait.sim.base_plan import srb_prediction_plan, srb_prediction_plan_numpy
+from robustgait.sim.layered import LayeredConfig, LayeredLoop
+from robustgait.sim.measure import rpy_of_matrix
+from robustgait.spec import load_spec
+from robustgait.validation.a1 import build_scene
+
+from tests.conftest import DEFAULT_SPEC
+
+# The compiled build sums the matrix products left to right where numpy's BLAS may group and
+# fuse them differently: the same numbers up to a few ulps of the largest term.
+RTOL_BUILD = 1e-12
+ATOL_U_N = 1e-9  # forces of ~60 N through the QP: round-off of the build (seen 2e-13 N)
+ATOL_PLAN = 1e-12  # base plan entries of order one (seen ~1e-15; a_dd divides by dt)
+ATOL_RAIBERT_M = 1e-15  # the same formula on floats, one matrix product done by hand
+PERTURBATIONS = (0.0, 1e-2, 1e-1, 0.3)  # the orbit states, then further and further off it
+SEED = 0
+
+
+def _states(orbit, rng):
+    """(k, x, stance_xy, v_offset) on every orbit sample and perturbed copies of it."""
+    for k in range(orbit.Z.shape[0] - 1):
+        for scale in PERTURBATIONS:
+            z = orbit.Z[k] + scale * rng.standard_normal(orbit.Z.shape[1])
+            for v in (None, 10.0 * rng.standard_normal(12)):
+                yield k, z[:NX], z[NX:].reshape(2, 2).copy(), v
+
+
+@pytest.mark.parametrize("reference", ["absolute", "reanchored"])
+def test_fast_solve_is_the_general_solve(orbit, reference) -> None:
+    spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={reference}"])
+    mpc = ConvexMPC(SRBParams.from_spec(spec), TrotSchedule.from_spec(spec), spec)
+    assert mpc.fast
+    rng = np.random.default_rng(SEED)
+    n_active = 0
+    for k, x, st, v in _states(orbit, rng):
+        fast, gen = mpc.solve(k, x, st, v), mpc.solve_general(k, x, st, v)
+        np.testing.assert_allclose(fast.u0, gen.u0, rtol=0, atol=ATOL_U_N)
+        np.testing.assert_allclose(fast.U, gen.U, rtol=0, atol=ATOL_U_N)
+        np.testing.assert_array_equal(fast.qp.active_rows, gen.qp.active_rows)
+        np.testing.assert_array_equal(fast.qp.active_bounds, gen.qp.active_bounds)
+        assert fast.margin_N == pytest.approx(gen.margin_N, abs=ATOL_U_N)
+        assert fast.qp.status == gen.qp.status == "optimal"
+        n_active += int(gen.qp.active_rows.any() or gen.qp.active_bounds.any())
+    assert n_active > 20  # the perturbed states reach the cone and the bounds
+
+
+def test_compiled_build_is_the_numpy_build(loop, orbit) -> None:
+    """H and g of the kernel (with and without the cost offset) against ConvexMPC.build."""
+    mpc = loop.mpc
+    rng = np.random.default_rng(SEED + 1)
+    H, g = np.zeros_like(mpc._k_H), np.zeros_like(mpc._k_g)
+    for k, x, st, v in _states(orbit, rng):
+        km = k % mpc.sched.M
+        mpc_kernels.build_qp(
+            x, st, km, mpc.reanchored, mpc._k_zero_v if v is None else v, v is not None,
+            mpc._k_t_td, mpc._k_new_legs, mpc._k_slots, mpc._k_offsets, mpc._k_half_t,
+            mpc.sched.raibert_gain_s, mpc.sched.speed_mps, mpc._k_Gi, mpc._k_H_L, mpc._k_g_L0,
+            mpc._k_D, mpc._k_g_Lx, mpc._k_y_x, mpc._k_y_0, mpc._k_u0_idx, H, g,
+        )  # fmt: skip
+        data = mpc.build(k, x, st)
+        g_ref = data.g if v is None else data.g - data.H[:, :6] @ v[mpc._u0_idx[km]]
+        np.testing.assert_allclose(H, data.H, rtol=0, atol=RTOL_BUILD * abs(data.H).max())
+        np.testing.assert_allclose(g, g_ref, rtol=0, atol=RTOL_BUILD * abs(g_ref).max())
+
+
+def test_complex_input_takes_the_general_path(loop, orbit) -> None:
+    """Complex-step callers get the numpy build; the compiled path never sees them."""
+    k = 3
+    x = orbit.Z[k, :NX] + 1e-20j * np.arange(NX)
+    data = loop.mpc.build(k, x, orbit.Z[k, NX:].reshape(2, 2))
+    assert data.H.dtype == complex and abs(data.H.imag).max() > 0
+
+
+def test_qp_failure_is_the_same_mpc_error(loop, orbit, monkeypatch) -> None:
+    mpc = ConvexMPC(loop.params, loop.sched, loop.spec)
+    monkeypatch.setattr(mpc, "_daqp_solve", lambda *a: (np.zeros(42), 0.0, -1, {}))
+    with pytest.raises(MPCError, match="sample 4 with status 'daqp_exitflag_-1'.*feasible"):
+        mpc.solve(4, orbit.Z[4, :NX], orbit.Z[4, NX:].reshape(2, 2))
+
+
+def test_raibert_on_floats_is_raibert(loop) -> None:
+    rng = np.random.default_rng(SEED + 2)
+    for _ in range(200):
+        leg = int(rng.integers(4))
+        r, v, psi = rng.standard_normal(2), rng.standard_normal(2), float(rng.uniform(-1, 1))
+        ref = raibert_foothold(loop.params, loop.sched, leg, r, v, psi)
+        xy = raibert_foothold_xy(
+            loop.params, loop.sched, leg, *r.tolist(), *v.tolist(), math.cos(psi), math.sin(psi)
+        )
+        np.testing.assert_allclose(xy, ref, rtol=0, atol=ATOL_RAIBERT_M)
+
+
+@pytest.fixture(scope="module")
+def a1_loop(spec, orbit):
+    """A layered loop on flat ground, about to start (standing up and first steps)."""
+    law = RobustLaw.zero(orbit.Z, TrotSchedule.from_spec(spec).contact_table())
+    return LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig())
+
+
+def test_sample_path_readers_and_plan_match_numpy(a1_loop) -> None:
+    """At many MPC samples of a run: the state reader against MuJoCo's own readers, and the
+    compiled base plan against the numpy plan (also with a perturbed f_des, the probe's use)."""
+    loop = a1_loop
+    rng = np.random.default_rng(SEED + 3)
+    checked = 0
+    for _ in range(400):
+        loop.tick()
+        if not loop.mpc_ran:
+            continue
+        k, t_s, x, r_abs, feet = loop._plan_inputs
+        data, meas = loop.data, loop.meas
+        ref = loop.reference_xy(t_s)
+        x_ref = np.concatenate(
+            [
+                data.subtree_com[meas.trunk] - np.array([*ref, 0.0]),
+                meas.com_velocity(data),
+                rpy_of_matrix(data.xmat[meas.trunk].reshape(3, 3)),
+                data.qvel[3:6],
+            ]
+        )
+        np.testing.assert_allclose(meas.srb_state(data, ref), x_ref, rtol=0, atol=1e-15)
+        for f_des in (loop.f_des, loop.f_des + rng.standard_normal((4, 3))):
+            args = (loop.params, 0.0, loop.dt, t_s, x, r_abs, f_des, feet, loop.contact)
+            a, b = srb_prediction_plan(*args), srb_prediction_plan_numpy(*args)
+            for P, Q in ((a.P0, b.P0), (a.P1, b.P1), (a.P2, b.P2)):
+                np.testing.assert_allclose(P, Q, rtol=0, atol=ATOL_PLAN)
+            assert a.t0_s == b.t0_s
+        checked += 1
+    assert checked > 50
+
+
+def test_contact_table_and_stance_mask() -> None:
+    sched = TrotSchedule(M=60, dt_s=0.00625, speed_mps=0.5, raibert_gain_s=0.03)
+    for k in range(-3, 130):
+        c = sched.contact(k)
+        assert c.tolist() == [leg in sched.stance_legs(k) for leg in range(4)]
+        c[:] = False  # a copy: the schedule's table is unchanged
+    assert sched.contact_table().sum() == 2 * 60
+    Z, table = np.zeros((61, 16)), sched.contact_table()
+    law = RobustLaw(np.ones((12, 16)), np.repeat(np.eye(16)[None], 61, axis=0), Z, table)
+    for k in (0, 29, 30, 59, 61):
+        v = law(k, np.ones(16))
+        np.testing.assert_array_equal(v != 0, np.repeat(table[k % 60], 3))
