@@ -25,7 +25,6 @@ from robustgait.sim.layered import LayeredConfig, LayeredLoop
 from robustgait.sim.measure import rpy_of_matrix
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene
-
 from tests.conftest import DEFAULT_SPEC
 
 # The compiled build sums the matrix products left to right where numpy's BLAS may group and
@@ -149,6 +148,42 @@ def test_sample_path_readers_and_plan_match_numpy(a1_loop) -> None:
             assert a.t0_s == b.t0_s
         checked += 1
     assert checked > 50
+
+
+@pytest.mark.parametrize("variant", ["identity", "S", "no_position", "unlimited"])
+def test_compiled_robust_term_is_the_numpy_law(variant) -> None:
+    rng = np.random.default_rng(SEED + 4)
+    M, n = 60, 16
+    table = TrotSchedule(M=M, dt_s=0.00625, speed_mps=0.5, raibert_gain_s=0.03).contact_table()
+    m = 14 if variant == "S" else n
+    law = RobustLaw(
+        K=30.0 * rng.standard_normal((12, m)),
+        Lambda_inv=rng.standard_normal((M + 1, m, m)),
+        Z_star=rng.standard_normal((M + 1, n)),
+        contact=table,
+        position_feedback=variant != "no_position",
+        v_max_N=None if variant == "unlimited" else 20.0,
+        S=rng.standard_normal((m, n)) if variant == "S" else None,
+    )
+    for k in range(-2, 2 * M + 3):
+        z, w = rng.standard_normal(n), float(rng.uniform())
+        v, ref = law(k, z, w), law.call_numpy(k, z) * w
+        np.testing.assert_allclose(v, ref, rtol=0, atol=1e-12 * max(1.0, abs(ref).max()))
+        assert (v[~np.repeat(table[k % M], 3)] == 0).all()
+
+
+def test_mpc_sample_reader_is_the_separate_readers(a1_loop) -> None:
+    loop = a1_loop
+    for _ in range(60):
+        loop.tick()
+        data, meas = loop.data, loop.meas
+        ref = loop.reference_xy(loop.t_s)
+        for legs in ((0, 3), (1, 2)):
+            x, feet, z = meas.mpc_sample(data, legs, ref)
+            np.testing.assert_allclose(x, meas.srb_state(data, ref), rtol=0, atol=1e-15)
+            np.testing.assert_array_equal(feet, meas.feet(data))
+            np.testing.assert_array_equal(z[:12], x)
+            np.testing.assert_array_equal(z[12:].reshape(2, 2), meas.footholds_xy(data, legs, ref))
 
 
 def test_contact_table_and_stance_mask() -> None:

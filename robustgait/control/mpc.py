@@ -81,6 +81,12 @@ class MPCSolution:
     U: np.ndarray  # (6N,) stance forces over the horizon
     qp: QPResult
     margin_N: float  # smallest slack of every QP inequality (N)
+    first_active: bool = False  # an inequality of u_0 (8 cone rows, 6 bounds) is active
+
+    @classmethod
+    def of(cls, u0: np.ndarray, qp: QPResult, margin_N: float) -> MPCSolution:
+        first = bool(qp.active_rows[:8].any() or qp.active_bounds[:6].any())
+        return cls(u0=u0, U=qp.x, qp=qp, margin_N=margin_N, first_active=first)
 
 
 class ConvexMPC:
@@ -298,9 +304,7 @@ class ConvexMPC:
         res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
             raise _qp_failed(k, res.status)
-        return MPCSolution(
-            u0=self.first_input(data, res.x), U=res.x, qp=res, margin_N=self.margin(res.x)
-        )
+        return MPCSolution.of(self.first_input(data, res.x), res, self.margin(res.x))
 
     def _solve_fast(
         self, k: int, x: np.ndarray, stance_xy: np.ndarray, v_offset: np.ndarray | None
@@ -327,12 +331,12 @@ class ConvexMPC:
         U = np.asarray(U)
         n, p = H.shape[0], self.G.shape[0]
         act_b, act_r, u0 = np.empty(n, dtype=bool), np.empty(p, dtype=bool), np.empty(12)
-        margin = mpc_kernels.qp_outputs(
+        margin, first = mpc_kernels.qp_outputs(
             U, np.asarray(info["lam"]), ACTIVE_TOL, self._k_legs0[km], self.mu_c, self.f_max,
             act_b, act_r, u0,
         )  # fmt: skip
         qp = QPResult(U, "optimal", act_b, act_r, solve_s)
-        return MPCSolution(u0=u0, U=U, qp=qp, margin_N=float(margin))
+        return MPCSolution(u0=u0, U=U, qp=qp, margin_N=float(margin), first_active=bool(first))
 
     def project(self, u: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, bool]:
         """Project forces (12,) onto the friction pyramid and bounds; swing legs get zero.

@@ -21,6 +21,8 @@ __all__ = [
     "build_qp",
     "qp_outputs",
     "raibert_xy",
+    "read_state",
+    "robust_term",
     "srb_prediction",
     "warm_up",
 ]
@@ -147,7 +149,8 @@ def build_qp(
 def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
     """After a daqp solve: active bounds and rows (|multiplier| > tol, bounds first in
     ``lam``), the first input u0 (12,) in its legs' slots, and the smallest slack of every
-    QP inequality (``ConvexMPC.margin``), which is returned."""
+    QP inequality (``ConvexMPC.margin``) and whether an inequality of u_0 (its 8 cone rows or
+    6 bounds) is active, which are returned."""
     n = act_b.shape[0]
     for i in range(n):
         act_b[i] = abs(lam[i]) > tol
@@ -161,7 +164,75 @@ def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
     for j in range(n // 3):
         fx, fy, fz = U[3 * j], U[3 * j + 1], U[3 * j + 2]
         m = min(m, mu_c * fz - abs(fx), mu_c * fz - abs(fy), fz, f_max - fz)
-    return m
+    first = act_r[:8].any() or act_b[:6].any()  # an inequality of u_0 (2 legs) is active
+    return m, first
+
+
+@njit(cache=True)
+def robust_term(z, k, Z_star, position_feedback, S, use_S, Lambda_inv, K, mask, v_max, use_v_max,
+                weight, v):  # fmt: skip
+    """v = K Lambda_inv_k S (z - z*_k) masked to the stance legs of sample k, scaled down to
+    ``v_max`` and then multiplied by ``weight``
+    (:meth:`robustgait.control.robust_law.RobustLaw.__call__`), into ``v`` (12,)."""
+    M = mask.shape[0]
+    zs, Li, mk = Z_star[k % M], Lambda_inv[k % (Lambda_inv.shape[0] - 1)], mask[k % M]
+    n = zs.shape[0]
+    dz = np.empty(n)
+    for i in range(n):
+        dz[i] = z[i] - zs[i]
+    if not position_feedback:
+        dz[0:3] = 0.0
+    e = dz
+    if use_S:
+        e = np.empty(S.shape[0])
+        for r in range(S.shape[0]):
+            acc = 0.0
+            for c in range(n):
+                acc += S[r, c] * dz[c]
+            e[r] = acc
+    w = np.empty(Li.shape[0])
+    for r in range(Li.shape[0]):
+        acc = 0.0
+        for c in range(e.shape[0]):
+            acc += Li[r, c] * e[c]
+        w[r] = acc
+    peak = 0.0
+    for r in range(12):
+        acc = 0.0
+        for c in range(w.shape[0]):
+            acc += K[r, c] * w[c]
+        v[r] = acc * mk[r]
+        peak = max(peak, abs(v[r]))
+    if use_v_max and peak > v_max:
+        f = v_max / peak
+        for r in range(12):
+            v[r] = v[r] * f
+    for r in range(12):
+        v[r] = v[r] * weight
+
+
+@njit(cache=True)
+def read_state(com, xmat, qvel, jac, site_xpos, sites, legs, ref, x, feet, z):  # fmt: skip
+    """The MPC sample's measurement (:class:`robustgait.sim.measure.SRBMeasure`): x~ (12,)
+    = (r - r_ref, J_com qdot, roll-pitch-yaw of ``xmat`` (9,), qvel[3:6]) into ``x``, the feet
+    (4, 3) into ``feet`` and z = (x~, stance feet (x, y) - r_ref) (16,) into ``z``."""
+    x[0], x[1], x[2] = com[0] - ref[0], com[1] - ref[1], com[2]
+    for i in range(3):
+        acc = 0.0
+        for c in range(qvel.shape[0]):
+            acc += jac[i, c] * qvel[c]
+        x[3 + i] = acc
+    x[6] = math.atan2(xmat[7], xmat[8])
+    x[7] = math.asin(max(-1.0, min(1.0, -xmat[6])))
+    x[8] = math.atan2(xmat[3], xmat[0])
+    x[9], x[10], x[11] = qvel[3], qvel[4], qvel[5]
+    for leg in range(4):
+        for i in range(3):
+            feet[leg, i] = site_xpos[sites[leg], i]
+    z[0:12] = x
+    for j in range(2):
+        z[12 + 2 * j] = feet[legs[j], 0] - ref[0]
+        z[13 + 2 * j] = feet[legs[j], 1] - ref[1]
 
 
 @njit(cache=True)
@@ -252,6 +323,12 @@ def warm_up() -> None:
     )  # fmt: skip
     qp_outputs(np.zeros(n), np.zeros(n + 8), 1e-9, np.zeros(2, dtype=np.int64), 0.4, 250.0,
                np.zeros(n, dtype=bool), np.zeros(8, dtype=bool), np.zeros(12))  # fmt: skip
+    z16 = np.zeros(16)
+    robust_term(z16, 0, np.zeros((2, 16)), True, np.eye(2), False, np.zeros((2, 1, 16)),
+                np.zeros((12, 1)), np.ones((1, 12)), 1.0, True, 1.0, np.zeros(12))  # fmt: skip
+    read_state(np.zeros(3), np.eye(3).ravel(), np.zeros(18), np.zeros((3, 18)), np.zeros((5, 3)),
+               np.arange(4, dtype=np.int64), np.array([0, 3], dtype=np.int64), np.zeros(2),
+               np.zeros(12), np.zeros((4, 3)), z16)  # fmt: skip
     P = np.zeros(18)
     srb_prediction(1.0, 9.81, np.eye(3), np.eye(3), 0.0, 0.01, np.zeros(12), np.zeros(3),
                    np.zeros((4, 3)), np.zeros((4, 3)), np.ones(4, dtype=bool), P, P.copy(),

@@ -21,6 +21,8 @@ from functools import cached_property
 
 import numpy as np
 
+from robustgait.control.mpc_kernels import robust_term
+
 
 @dataclass(frozen=True)
 class RobustLaw:
@@ -67,7 +69,35 @@ class RobustLaw:
         """(M, 12) bool: the force components of each sample's stance legs."""
         return np.repeat(self.contact, 3, axis=1)
 
-    def __call__(self, k: int, z: np.ndarray) -> np.ndarray:
+    @cached_property
+    def _compiled(self) -> tuple | None:
+        """Float64 C-ordered K, Lambda_inv and S for :func:`mpc_kernels.robust_term`, or None
+        (complex arrays: numpy only)."""
+        arrays = [self.K, self.Lambda_inv, self.Z_star] + ([] if self.S is None else [self.S])
+        if any(np.asarray(a).dtype.kind not in "fiub" for a in arrays):
+            return None
+        c = [np.ascontiguousarray(a, dtype=float) for a in arrays]
+        S = c[3] if self.S is not None else np.zeros((1, 1))
+        return c[0], c[1], c[2], S, np.ascontiguousarray(self._stance_mask, dtype=float)
+
+    def __call__(self, k: int, z: np.ndarray, weight: float = 1.0) -> np.ndarray:
+        """v_k (12,) at state z, times ``weight`` (the loop's start-up ramp). Compiled
+        (:func:`~robustgait.control.mpc_kernels.robust_term`) for float64 input; otherwise,
+        and as its reference, :meth:`call_numpy`."""
+        comp = self._compiled
+        if comp is None or z.dtype != np.float64:
+            return self.call_numpy(k, z) * weight
+        K, Li, Zs, S, mask = comp
+        v = np.empty(12)
+        use_v_max = self.v_max_N is not None
+        robust_term(
+            z, k, Zs, self.position_feedback, S, self.S is not None, Li, K, mask,
+            self.v_max_N if use_v_max else 0.0, use_v_max, weight, v,
+        )  # fmt: skip
+        return v
+
+    def call_numpy(self, k: int, z: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` in numpy (any dtype); the reference of the compiled term."""
         v = self.raw(k, z)
         v = v * self._stance_mask[k % self.M]
         if self.v_max_N is not None:

@@ -341,12 +341,10 @@ class LayeredLoop:
             self.ref_xy = com[0:2] - self.law.Z_star[k % self.law.M, 0:2]
             self.t_ref_s = t_s
         ref = self.reference_xy(t_s)
-        x = meas.srb_state(data, ref)
-        legs = sched.stance_legs(k)
-        feet = meas.feet(data)
-        stance_xy = feet[legs, 0:2] - ref  # meas.footholds_xy(data, legs, ref)
-        z = np.concatenate([x, stance_xy.reshape(-1)])
-        v = self.law(k, z[: self.law.n]) * self.law_weight(t_s)
+        # x = srb_state, feet, z = (x, footholds_xy of the stance legs)
+        x, feet, z = meas.mpc_sample(data, sched.stance_legs(k), ref)
+        stance_xy = z[12:16].reshape(2, 2)
+        v = self.law(k, z[: self.law.n], self.law_weight(t_s))  # the ramp multiplies v
         tq = time.perf_counter()
         sol = self.mpc.solve(k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None)
         qp_s = time.perf_counter() - tq
@@ -358,7 +356,7 @@ class LayeredLoop:
         f_des = u.reshape(4, 3)
         self.mpc_margin_N = sol.margin_N
         # an inequality of the first input (8 cone rows, 6 bounds) is active (trap 7)
-        self.mpc_active = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
+        self.mpc_active = sol.first_active
         # Swing legs: lift-off (stance -> swing) starts a curve from the current foot position.
         t_lo = k * self.dt
         T_sw = sched.half * self.dt
@@ -369,12 +367,12 @@ class LayeredLoop:
             elif leg not in swing:
                 swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
         # Re-plan the touchdown point from the current state (Raibert, at the predicted COM).
-        r_abs = x[0:3].copy()
-        r_abs[0:2] += ref
+        x0, x1, x2, v0, v1, _, _, _, psi = x[0:9].tolist()
+        r0, r1 = ref.tolist()
+        r0, r1 = x0 + r0, x1 + r1
+        r_abs = np.array([r0, r1, x2])  # x[0:3] with r_ref added back
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
         if swing:
-            r0, r1 = r_abs[0].item(), r_abs[1].item()
-            _, _, _, v0, v1, _, _, _, psi = x[0:9].tolist()
             c_psi, s_psi = math.cos(psi), math.sin(psi)
             for leg, sw in swing.items():
                 lead = max(0.0, sw.t_td_s - t_s)

@@ -26,6 +26,7 @@ import math
 import mujoco
 import numpy as np
 
+from robustgait.control.mpc_kernels import read_state
 from robustgait.model.a1_names import LEGS, check_a1_names
 
 __all__ = ["FALL_PENETRATION_TOL_M", "FOOT_ZONE_M", "SRBMeasure", "rpy_of_matrix"]
@@ -95,6 +96,9 @@ class SRBMeasure:
         self._jac_com = np.zeros((3, model.nv))
         self._wrench = np.zeros(6)
         self._foot_l, self._robot_l = self._foot_of_geom.tolist(), self._robot_geom.tolist()
+        self._sites = np.array(self.foot_sites, dtype=np.int64)
+        self._pairs: dict[tuple[int, int], np.ndarray] = {}
+        self._views: tuple = ()  # (data, its arrays) of the last mpc_sample
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -127,6 +131,24 @@ class SRBMeasure:
         x[8] = math.atan2(R[3], R[0])
         x[9:12] = data.qvel[3:6]  # free joint: angular velocity in the body frame
         return x
+
+    def mpc_sample(
+        self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What an MPC sample reads, in one compiled pass
+        (:func:`~robustgait.control.mpc_kernels.read_state`): ``x`` = :meth:`srb_state`,
+        ``feet`` = :meth:`feet` and ``z`` (16,) = (x, :meth:`footholds_xy` of ``legs``)."""
+        v = self._views
+        if not v or v[0] is not data:  # views of MjData's buffers, fixed for its lifetime
+            tr = self.trunk
+            v = self._views = (data, data.subtree_com[tr], data.xmat[tr], data.qvel, data.site_xpos)
+        pair = self._pairs.get(legs)
+        if pair is None:
+            pair = self._pairs[legs] = np.array(legs, dtype=np.int64)
+        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, self.trunk)
+        x, feet, z = np.empty(12), np.empty((4, 3)), np.empty(16)
+        read_state(v[1], v[2], v[3], self._jac_com, v[4], self._sites, pair, ref_xy, x, feet, z)
+        return x, feet, z
 
     def feet(self, data: mujoco.MjData) -> np.ndarray:
         """Foot-sphere centres (4, 3), world, m (a new array)."""
