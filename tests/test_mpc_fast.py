@@ -3,8 +3,9 @@
 ``ConvexMPC.solve`` takes a compiled build and one plain daqp call for float64 input
 (:mod:`robustgait.control.mpc_kernels`); ``ConvexMPC.solve_general`` is the numpy build with
 :class:`~robustgait.control.qp.QPSolver`, the path of complex input and the other backends.
-The two must give the same QP, the same active set and the same forces on the orbit and off
-it; every other kernel of the MPC sample (base plan, footholds, state reader) is checked
+The two must give the same QP, the same active set and the same forces on the orbit (where
+no constraint is active and the compiled path's interior solve answers) and off it (where daqp
+does); every other kernel of the MPC sample (base plan, footholds, state reader) is checked
 against its numpy form.
 """
 
@@ -62,7 +63,9 @@ def test_fast_solve_is_the_general_solve(orbit, reference) -> None:
         assert fast.margin_N == pytest.approx(gen.margin_N, abs=ATOL_U_N)
         assert fast.qp.status == gen.qp.status == "optimal"
         n_active += int(gen.qp.active_rows.any() or gen.qp.active_bounds.any())
-    assert n_active > 20  # the perturbed states reach the cone and the bounds
+    # both branches ran: the interior solve on the orbit, daqp where the cone or a bound binds
+    assert n_active > 20
+    assert orbit.constraint_margin_N > 0
 
 
 def test_compiled_build_is_the_numpy_build(loop, orbit) -> None:
@@ -94,6 +97,7 @@ def test_complex_input_takes_the_general_path(loop, orbit) -> None:
 
 def test_qp_failure_is_the_same_mpc_error(loop, orbit, monkeypatch) -> None:
     mpc = ConvexMPC(loop.params, loop.sched, loop.spec)
+    monkeypatch.setattr(mpc_kernels, "interior_solution", lambda *a: False)  # daqp's turn
     monkeypatch.setattr(mpc, "_daqp_solve", lambda *a: (np.zeros(42), 0.0, -1, {}))
     with pytest.raises(MPCError, match="sample 4 with status 'daqp_exitflag_-1'.*feasible"):
         mpc.solve(4, orbit.Z[4, :NX], orbit.Z[4, NX:].reshape(2, 2))

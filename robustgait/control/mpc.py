@@ -211,6 +211,8 @@ class ConvexMPC:
         self._k_blower = np.concatenate([self.lb, np.full(self.h.shape[0], -1e30)])
         self._k_H, self._k_g = np.zeros((n, n)), np.zeros(n)
         self._k_zero_v = np.zeros(12)
+        self._k_L = np.zeros((n, n))  # Cholesky factor of the interior solve
+        self._k_zero_lam = np.zeros(n + self.G.shape[0])
         if self.fast:
             import daqp
 
@@ -310,9 +312,11 @@ class ConvexMPC:
         self, k: int, x: np.ndarray, stance_xy: np.ndarray, v_offset: np.ndarray | None
     ) -> MPCSolution:
         """:meth:`solve` for float64 input and daqp: the build of :meth:`build` (and the cost
-        offset) compiled (:func:`~robustgait.control.mpc_kernels.build_qp`), one plain
-        ``daqp.solve``, the outputs compiled. ``tests/test_mpc_fast.py`` checks it against
-        :meth:`solve_general`."""
+        offset) compiled (:func:`~robustgait.control.mpc_kernels.build_qp`); the unconstrained
+        minimizer if it is feasible (:func:`~robustgait.control.mpc_kernels.interior_solution`:
+        then no constraint is active, as on the orbit, and it is daqp's solution), else one
+        plain ``daqp.solve``; the outputs compiled. ``tests/test_mpc_fast.py`` checks it
+        against :meth:`solve_general`."""
         km = k % self.sched.M
         H, g = self._k_H, self._k_g
         use_v = v_offset is not None
@@ -324,17 +328,20 @@ class ConvexMPC:
             self._k_y_x, self._k_y_0, self._k_u0_idx, H, g,
         )  # fmt: skip
         t0 = time.perf_counter()
-        U, _f, flag, info = self._daqp_solve(H, g, self.G, self._k_bupper, self._k_blower)
+        U = np.empty(H.shape[0])
+        if mpc_kernels.interior_solution(H, g, self.G, self.h, self.lb, self.ub, self._k_L, U):
+            lam = self._k_zero_lam  # no constraint active: U is daqp's answer (Assumption 2)
+        else:
+            U, _f, flag, info = self._daqp_solve(H, g, self.G, self._k_bupper, self._k_blower)
+            if flag != 1:
+                raise _qp_failed(k, f"daqp_exitflag_{flag}")
+            U, lam = np.asarray(U), np.asarray(info["lam"])
         solve_s = time.perf_counter() - t0
-        if flag != 1:
-            raise _qp_failed(k, f"daqp_exitflag_{flag}")
-        U = np.asarray(U)
         n, p = H.shape[0], self.G.shape[0]
         act_b, act_r, u0 = np.empty(n, dtype=bool), np.empty(p, dtype=bool), np.empty(12)
         margin, first = mpc_kernels.qp_outputs(
-            U, np.asarray(info["lam"]), ACTIVE_TOL, self._k_legs0[km], self.mu_c, self.f_max,
-            act_b, act_r, u0,
-        )  # fmt: skip
+            U, lam, ACTIVE_TOL, self._k_legs0[km], self.mu_c, self.f_max, act_b, act_r, u0
+        )
         qp = QPResult(U, "optimal", act_b, act_r, solve_s)
         return MPCSolution(u0=u0, U=U, qp=qp, margin_N=float(margin), first_active=bool(first))
 

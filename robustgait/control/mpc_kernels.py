@@ -19,6 +19,7 @@ from numba import njit
 
 __all__ = [
     "build_qp",
+    "interior_solution",
     "qp_outputs",
     "raibert_xy",
     "read_state",
@@ -143,6 +144,49 @@ def build_qp(
             for a in range(6):
                 acc += H[ra, a] * vv[a]
             g[ra] = g[ra] - acc
+
+
+@njit(cache=True)
+def interior_solution(H, g, G, h, lb, ub, L, U):  # fmt: skip
+    """The unconstrained minimizer U = -H⁻¹ g (Cholesky, into ``U``), and whether it satisfies
+    every inequality (``lb <= U <= ub``, ``G U <= h``). If it does, it is the QP's solution
+    with no active constraint, the one daqp returns (its first iterate, accepted when no
+    constraint is violated by more than its primal tolerance); if not, or if H is not
+    positive definite, the caller solves the QP."""
+    n = H.shape[0]
+    for j in range(n):
+        d = H[j, j]
+        for e in range(j):
+            d -= L[j, e] * L[j, e]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            acc = H[i, j]
+            for e in range(j):
+                acc -= L[i, e] * L[j, e]
+            L[i, j] = acc / d
+    for i in range(n):  # L y = -g
+        acc = -g[i]
+        for e in range(i):
+            acc -= L[i, e] * U[e]
+        U[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):  # L' U = y
+        acc = U[i]
+        for e in range(i + 1, n):
+            acc -= L[e, i] * U[e]
+        U[i] = acc / L[i, i]
+    for i in range(n):
+        if not (lb[i] <= U[i] <= ub[i]):
+            return False
+    for r in range(G.shape[0]):
+        acc = 0.0
+        for c in range(n):
+            acc += G[r, c] * U[c]
+        if not acc <= h[r]:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -323,6 +367,8 @@ def warm_up() -> None:
     )  # fmt: skip
     qp_outputs(np.zeros(n), np.zeros(n + 8), 1e-9, np.zeros(2, dtype=np.int64), 0.4, 250.0,
                np.zeros(n, dtype=bool), np.zeros(8, dtype=bool), np.zeros(12))  # fmt: skip
+    interior_solution(np.eye(n), np.zeros(n), np.zeros((8, n)), np.zeros(8), -np.ones(n),
+                      np.ones(n), np.zeros((n, n)), np.zeros(n))  # fmt: skip
     z16 = np.zeros(16)
     robust_term(z16, 0, np.zeros((2, 16)), True, np.eye(2), False, np.zeros((2, 1, 16)),
                 np.zeros((12, 1)), np.ones((1, 12)), 1.0, True, 1.0, np.zeros(12))  # fmt: skip
