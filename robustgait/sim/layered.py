@@ -40,7 +40,7 @@ from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
-from robustgait.model.schedule import TrotSchedule, raibert_foothold
+from robustgait.model.schedule import TrotSchedule, raibert_foothold_xy
 from robustgait.model.srb import SRBParams
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
@@ -359,11 +359,10 @@ class LayeredLoop:
             self.ref_xy = com[0:2] - self.law.Z_star[k % self.law.M, 0:2]
             self.t_ref_s = t_s
         ref = self.reference_xy(t_s)
-        x = meas.srb_state(data, ref)
-        legs = sched.stance_legs(k)
-        stance_xy = meas.footholds_xy(data, legs, ref)
-        z = np.concatenate([x, stance_xy.reshape(-1)])
-        v = self.law(k, z[: self.law.n]) * self.law_weight(t_s)
+        # x = srb_state, feet, z = (x, footholds_xy of the stance legs)
+        x, feet, z = meas.mpc_sample(data, sched.stance_legs(k), ref)
+        stance_xy = z[12:16].reshape(2, 2)
+        v = self.law(k, z[: self.law.n], self.law_weight(t_s))  # the ramp multiplies v
         tq = time.perf_counter()
         sol = self.mpc.solve(k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None)
         qp_s = time.perf_counter() - tq
@@ -375,26 +374,31 @@ class LayeredLoop:
         f_des = u.reshape(4, 3)
         self.mpc_margin_N = sol.margin_N
         # an inequality of the first input (8 cone rows, 6 bounds) is active (trap 7)
-        self.mpc_active = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
+        self.mpc_active = sol.first_active
         # Swing legs: lift-off (stance -> swing) starts a curve from the current foot position.
-        feet = meas.feet(data)
+        t_lo = k * self.dt
         T_sw = sched.half * self.dt
-        for leg in range(4):
-            if not contact[leg] and leg not in self.swing:
-                t_lo = k * self.dt
-                self.swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
-            elif contact[leg]:
-                self.swing.pop(leg, None)
+        swing = self.swing
+        for leg, c in enumerate(contact.tolist()):
+            if c:
+                swing.pop(leg, None)
+            elif leg not in swing:
+                swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
         # Re-plan the touchdown point from the current state (Raibert, at the predicted COM).
-        r_abs = x[0:3].copy()
-        r_abs[0:2] += ref
+        x0, x1, x2, v0, v1, _, _, _, psi = x[0:9].tolist()
+        r0, r1 = ref.tolist()
+        r0, r1 = x0 + r0, x1 + r1
+        r_abs = np.array([r0, r1, x2])  # x[0:3] with r_ref added back
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
-        for leg, sw in self.swing.items():
-            lead = max(0.0, sw.t_td_s - t_s)
-            r_td = r_abs[0:2] + x[3:5] * lead
-            xy = raibert_foothold(self.params, sched, leg, r_td, x[3:5], x[8])
-            sw.p1 = np.array([xy[0], xy[1], p_z])
-            sw.p1_l = sw.p1.tolist()
+        if swing:
+            c_psi, s_psi = math.cos(psi), math.sin(psi)
+            for leg, sw in swing.items():
+                lead = max(0.0, sw.t_td_s - t_s)
+                xy = raibert_foothold_xy(
+                    self.params, sched, leg, r0 + v0 * lead, r1 + v1 * lead, v0, v1, c_psi, s_psi
+                )
+                sw.p1_l = [xy[0], xy[1], p_z]
+                sw.p1 = np.array(sw.p1_l)
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
         self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z

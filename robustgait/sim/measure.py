@@ -26,6 +26,7 @@ import math
 import mujoco
 import numpy as np
 
+from robustgait.control.mpc_kernels import read_state
 from robustgait.model.a1_names import LEGS, check_a1_names
 from robustgait.sim.contacts import geom_classes, scan_contacts
 
@@ -106,6 +107,9 @@ class SRBMeasure:
         zone = self.foot_radius_m + FOOT_ZONE_M
         self._limits = np.array([FALL_PENETRATION_TOL_M, zone * zone, float(blocks_fail)])
         self._touch = np.zeros(3, dtype=np.int64)
+        self._sites = np.array(self.foot_sites, dtype=np.int64)
+        self._pairs: dict[tuple[int, int], np.ndarray] = {}
+        self._views: tuple = ()  # (data, its arrays) of the last mpc_sample
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -127,16 +131,39 @@ class SRBMeasure:
         ``ref_xy`` (2,) is the horizontal reference position r_ref; z stays absolute.
         """
         x = np.empty(12)
-        x[0:3] = data.subtree_com[self.trunk]
+        tr = self.trunk
+        x[0:3] = data.subtree_com[tr]
         x[0:2] -= ref_xy
-        x[3:6] = self.com_velocity(data)
-        x[6:9] = self.rpy(data)
+        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, tr)
+        np.matmul(self._jac_com, data.qvel, out=x[3:6])  # com_velocity
+        R = data.xmat[tr].tolist()  # rpy_of_matrix of the trunk's rotation, row-major
+        x[6] = math.atan2(R[7], R[8])
+        x[7] = math.asin(max(-1.0, min(1.0, -R[6])))
+        x[8] = math.atan2(R[3], R[0])
         x[9:12] = data.qvel[3:6]  # free joint: angular velocity in the body frame
         return x
 
+    def mpc_sample(
+        self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What an MPC sample reads, in one compiled pass
+        (:func:`~robustgait.control.mpc_kernels.read_state`): ``x`` = :meth:`srb_state`,
+        ``feet`` = :meth:`feet` and ``z`` (16,) = (x, :meth:`footholds_xy` of ``legs``)."""
+        v = self._views
+        if not v or v[0] is not data:  # views of MjData's buffers, fixed for its lifetime
+            tr = self.trunk
+            v = self._views = (data, data.subtree_com[tr], data.xmat[tr], data.qvel, data.site_xpos)
+        pair = self._pairs.get(legs)
+        if pair is None:
+            pair = self._pairs[legs] = np.array(legs, dtype=np.int64)
+        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, self.trunk)
+        x, feet, z = np.empty(12), np.empty((4, 3)), np.empty(16)
+        read_state(v[1], v[2], v[3], self._jac_com, v[4], self._sites, pair, ref_xy, x, feet, z)
+        return x, feet, z
+
     def feet(self, data: mujoco.MjData) -> np.ndarray:
-        """Foot-sphere centres (4, 3), world, m."""
-        return data.site_xpos[self.foot_sites].copy()
+        """Foot-sphere centres (4, 3), world, m (a new array)."""
+        return data.site_xpos[self.foot_sites]
 
     def footholds_xy(
         self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
