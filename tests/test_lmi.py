@@ -216,9 +216,6 @@ def test_active_set_reaches_the_all_vertex_optimum(planar, norm: str) -> None:
     full = synthesize(norm, A, verts, W_V, W_SCALE, active_set=False)
     act = synthesize(norm, A, verts, W_V, W_SCALE)
     assert _solved(full) and _solved(act)
-    if norm == "hinf":  # here 3 of the 6 vertices suffice: the others are certified separately
-        assert len(act.scaling["active_vertices"]) < len(verts)
-        assert act.scaling["rounds"] >= 2
     assert act.mu == pytest.approx(full.mu, rel=SAME_PROBLEM_RTOL)
     assert act.lmi_min_eig > 0 and full.lmi_min_eig > 0
     vn = ce.vertex_norms_sq(norm, A, verts, act.K, W_V, W_SCALE)
@@ -336,3 +333,26 @@ def test_vertex_bound_matches_an_sdp(norm: str) -> None:
         assert mu_l == pytest.approx(prob.value, rel=1e-5)
         checked += 1
     assert checked >= 3
+
+
+@pytest.mark.parametrize("norm", ["h2", "hinf"])
+def test_the_active_set_leaves_dominated_vertices_out(planar, norm: str) -> None:
+    """Nine of twelve vertices are copies of three with the disturbance input scaled by
+    c < 1: for any gain their norm is c times the original's, so the optimum is the three
+    originals' and the active set certifies most copies without solving for them.
+
+    (Whether the active set pays off on a general polytope depends on the solver's path: on
+    the 6-vertex ``planar`` set it ends with all six, or with three, by package versions.)
+    """
+    A, verts = planar
+    originals = verts[0:3]
+    copies = [Vertex(v.B_bar, c * np.asarray(v.E_bar), v.C_bar) for c in (0.3, 0.5, 0.7)
+              for v in originals]  # fmt: skip
+    three = synthesize(norm, A, originals, W_V, W_SCALE)
+    act = synthesize(norm, A, originals + copies, W_V, W_SCALE)
+    assert _solved(three) and _solved(act)
+    assert act.mu == pytest.approx(three.mu, rel=SAME_PROBLEM_RTOL)
+    assert act.scaling["rounds"] >= 2
+    assert len(act.scaling["active_vertices"]) <= 6  # half of the twelve, at most
+    vn = ce.vertex_norms_sq(norm, A, originals + copies, act.K, W_V, W_SCALE)
+    assert np.all(vn < act.mu)
