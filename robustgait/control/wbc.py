@@ -38,7 +38,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from robustgait.control.wbc_kernels import assemble_qp, output_rows, warm_up
+from robustgait.control.wbc_kernels import assemble_qp, output_rows, solution_parts, warm_up
 from robustgait.model.a1_names import JOINT_NAMES, LEGS
 
 __all__ = [
@@ -171,19 +171,22 @@ class WBCTargets:
 
     @classmethod
     def packed(cls) -> WBCTargets:
-        """A zero record whose six base fields are views of one (18,) array, ``base_buffer``,
-        in the order pos, vel, acc, rpy, omega, omega_dot, and whose swing fields are
-        ``swing_buffer[0:3]`` of a (3, 4, 3) array: a caller updating targets in place at 1 kHz
-        writes the base in one operation and each swing leg's (pos, vel, acc) in one."""
+        """A zero record for a caller that updates targets in place at 1 kHz.
+
+        Every record's six base fields are views of one (18,) array, ``base_buffer``, in the
+        order pos, vel, acc, rpy, omega, omega_dot, and its swing fields are
+        ``swing_buffer[0:3]`` of a (3, 4, 3) array, so a caller writes the base in one
+        operation and each swing leg's (pos, vel, acc) in one (and the WBC passes two arrays to
+        its compiled kernels instead of nine). A packed record also carries ``plan_buffer``
+        (4, 18) and ``swing_plan`` (4, 8), work arrays for a caller that evaluates the targets
+        from a packed plan (:func:`robustgait.control.wbc_kernels.base_swing_targets`), and
+        ``plan_key``, a two-element list the caller may use to remember what they hold.
+        """
         z = np.zeros(3)
         tg = cls(np.zeros(N_LEGS, bool), np.zeros((N_LEGS, 3)), z, z)
-        buf, swing = np.zeros(18), np.zeros((3, N_LEGS, 3))
-        object.__setattr__(tg, "base_buffer", buf)
-        object.__setattr__(tg, "swing_buffer", swing)
-        for i, name in enumerate(_BASE_FIELDS):
-            object.__setattr__(tg, name, buf[3 * i : 3 * i + 3])
-        for i, name in enumerate(("swing_pos", "swing_vel", "swing_acc")):
-            object.__setattr__(tg, name, swing[i])
+        object.__setattr__(tg, "plan_buffer", np.zeros((4, 18)))
+        object.__setattr__(tg, "swing_plan", np.full((N_LEGS, 8), np.nan))
+        object.__setattr__(tg, "plan_key", [None, None])
         return tg
 
     def __post_init__(self) -> None:
@@ -191,17 +194,16 @@ class WBCTargets:
         if stance.shape != (N_LEGS,):
             raise WBCConfigError(f"stance must have shape (4,) (got {stance.shape})")
         object.__setattr__(self, "stance", stance)
-        for name in (
-            "base_pos",
-            "base_vel",
-            "base_acc",
-            "base_rpy",
-            "base_omega",
-            "base_omega_dot",
-        ):
-            object.__setattr__(self, name, _vec(getattr(self, name), (3,), name))
-        for name in ("f_des", "swing_pos", "swing_vel", "swing_acc"):
-            object.__setattr__(self, name, _vec(getattr(self, name), (N_LEGS, 3), name))
+        buf, swing = np.empty(18), np.empty((3, N_LEGS, 3))
+        for i, name in enumerate(_BASE_FIELDS):
+            buf[3 * i : 3 * i + 3] = _vec(getattr(self, name), (3,), name)
+            object.__setattr__(self, name, buf[3 * i : 3 * i + 3])
+        object.__setattr__(self, "f_des", _vec(self.f_des, (N_LEGS, 3), "f_des"))
+        for i, name in enumerate(("swing_pos", "swing_vel", "swing_acc")):
+            swing[i] = _vec(getattr(self, name), (N_LEGS, 3), name)
+            object.__setattr__(self, name, swing[i])
+        object.__setattr__(self, "base_buffer", buf)
+        object.__setattr__(self, "swing_buffer", swing)
 
 
 @dataclass(frozen=True)
@@ -322,14 +324,30 @@ class _Pattern:
     x_hi: np.ndarray
     J: np.ndarray  # (n_eq, nv): output rows, then stance-foot rows
     X: np.ndarray  # J D⁻¹
-    jdq: np.ndarray  # J̇ q̇
-    feet_rows: np.ndarray  # (12,) rows of the (12,) foot stack: swing legs' then stance legs'
+    vec: np.ndarray  # (4, n_eq): rows J̇q̇, output targets h_des (first n_h), rates, ff accel.
+    idx: np.ndarray  # int64 [feet_rows (12) | stance legs | swing legs | n_c] (wbc_kernels)
     f_slots: np.ndarray  # (n_f,) entries of the stance legs' forces in the (12,) force vector
     foot_offset: np.ndarray  # (4, 3) from the foot centre to the point used (stance: contact)
-    h_des: np.ndarray  # (n_h,) output targets ...
-    hd_des: np.ndarray  # (n_h,) ... their rates
-    a_ff: np.ndarray  # (n_h,) ... and feed-forward accelerations
+    J_base: np.ndarray | None = None  # J[0:3] (view; the COM Jacobian's rows)
     backend: _DaqpBackend | _PiqpBackend | None = None
+
+    @property
+    def jdq(self) -> np.ndarray:
+        """J̇ q̇ of the output and stance-foot rows."""
+        return self.vec[0]
+
+    @property
+    def h_des(self) -> np.ndarray:
+        """Output targets minus the current outputs (n_h,)."""
+        return self.vec[1, : self.n_h]
+
+    @property
+    def hd_des(self) -> np.ndarray:
+        return self.vec[2, : self.n_h]
+
+    @property
+    def a_ff(self) -> np.ndarray:
+        return self.vec[3, : self.n_h]
 
     @property
     def n(self) -> int:
@@ -468,14 +486,40 @@ class WholeBodyController:
         self._last_tau: np.ndarray | None = None
         self._down = np.array([0.0, 0.0, self.foot_radius_m])
         self._site_ids = np.array(self._site)
-        self._jf = np.zeros((N_LEGS * 3, model.nv))  # Jacobians of the four foot points
-        self._jdf = np.zeros((N_LEGS * 3, model.nv))  # and their time derivatives
+        # Jacobians of the four foot points (jac[0]) and their time derivatives (jac[1])
+        self._jac = np.zeros((2, N_LEGS * 3, model.nv))
+        self._jf, self._jdf = self._jac[0], self._jac[1]
         self._pts = np.zeros((N_LEGS, 3))  # the foot points (centre or contact point)
+        self._F = np.zeros(model.nv)  # F = qfrc_bias - qfrc_passive of the last build
+        self._com = self.params.base_output == "com"
+        p = self.params
+        self._prm = np.array([p.kp, p.kd, p.gamma_f, 1.0 if self._com else 0.0])
+        first = int(self._site_ids[0])  # a slice of site_xpos is a view, a fancy index a copy
+        contiguous = np.array_equal(self._site_ids, first + np.arange(N_LEGS))
+        self._site_slice = slice(first, first + N_LEGS) if contiguous else None
+        self._vdata: mujoco.MjData | None = None  # the MjData whose views _views holds
+        self._v: tuple[np.ndarray, ...] = ()
         warm_up()
         self._jac_args = [
             (self._jf[3 * i : 3 * i + 3], self._jdf[3 * i : 3 * i + 3], self._pts[i], self._calf[i])
             for i in range(N_LEGS)
         ]
+
+    def _views(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
+        """Views of the MjData arrays a build reads, made once per MjData (each attribute read
+        of MjData makes a new numpy wrapper, ≈ 0.15 µs): qvel, the foot sites' positions (None
+        if their ids are not contiguous), the base output's position, the trunk's quaternion
+        and rotation matrix, qfrc_bias, qfrc_passive. MjData never reallocates its arrays."""
+        if data is not self._vdata:
+            tr = self._trunk
+            base = data.subtree_com if self._com else data.xpos
+            sites = None if self._site_slice is None else data.site_xpos[self._site_slice]
+            self._v = (
+                data.qvel, sites, base[tr], data.xquat[tr], data.xmat[tr], data.qfrc_bias,
+                data.qfrc_passive,
+            )  # fmt: skip
+            self._vdata = data
+        return self._v
 
     @staticmethod
     def _check_model(model: mujoco.MjModel) -> None:
@@ -555,14 +599,14 @@ class WholeBodyController:
             x_hi=x_hi,
             J=np.zeros((n_eq, nv)),
             X=np.zeros((n_eq, nv)),
-            jdq=np.zeros(n_eq),
-            feet_rows=(3 * np.concatenate([sw, st])[:, None] + np.arange(3)).ravel(),
+            vec=np.zeros((4, n_eq)),
+            idx=np.concatenate(
+                [(3 * np.concatenate([sw, st])[:, None] + np.arange(3)).ravel(), st, sw, [n_c]]
+            ).astype(np.int64),
             f_slots=(3 * st[:, None] + np.arange(3)).ravel(),
             foot_offset=np.where(stance[:, None], self._down, 0.0),
-            h_des=np.zeros(n_h),
-            hd_des=np.zeros(n_h),
-            a_ff=np.zeros(n_h),
         )
+        pat.J_base = pat.J[0:3]
         if p.base_output == "trunk":  # free joint: qvel[0:3] is the trunk origin's velocity
             pat.J[0:3, 0:3] = np.eye(3)
         pat.backend = self._new_backend(pat)
@@ -594,45 +638,37 @@ class WholeBodyController:
 
         Structured and in place: the constant blocks (δ's −I, the cone rows, the zero columns of
         the orientation rows) were written when the pattern was made; here only the Jacobians,
-        the elimination of q̈ and the right-hand sides change.
+        the elimination of q̈ and the right-hand sides change (two compiled kernels around
+        MuJoCo's Jacobians and ``mj_solveM``, :mod:`.wbc_kernels`).
         """
-        m, p = self.model, self.params
-        qvel = data.qvel
-        J, n_h = pat.J, pat.n_h
+        m = self.model
+        qvel, sites, base_now, quat, xmat, bias, passive = self._views(data)
         # Feet (swing: sphere centres; stance: the contact point one radius below, fixed to
         # the calf). MuJoCo has no batched point Jacobian: one call per leg, nothing else.
-        pts = self._pts
-        np.subtract(data.site_xpos[self._site_ids], pat.foot_offset, out=pts)
-        for args in self._jac_args:  # (jac rows, jacDot rows, point, calf body) per leg
-            mujoco.mj_jac(m, data, args[0], None, args[2], args[3])
-            mujoco.mj_jacDot(m, data, args[1], None, args[2], args[3])
+        if sites is None:
+            sites = data.site_xpos[self._site_ids]
+        np.subtract(sites, pat.foot_offset, out=self._pts)
+        for jac, jac_dot, point, calf in self._jac_args:
+            mujoco.mj_jac(m, data, jac, None, point, calf)
+            mujoco.mj_jacDot(m, data, jac_dot, None, point, calf)
         # Base position (rows 0:3; COM or the trunk origin, set up with the pattern) and
         # orientation (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body and
         # J̇q̇ = 0 (DESIGN trap 15).
-        com = p.base_output == "com"
-        if com:
-            mujoco.mj_jacSubtreeCom(m, data, J[0:3], self._trunk)
-            base_err = targets.base_pos - data.subtree_com[self._trunk]
-        else:
-            base_err = targets.base_pos - data.xpos[self._trunk]
-        J[3:6, 3:6] = data.xmat[self._trunk].reshape(3, 3)
-        rot_err = _rotation_error(data.xquat[self._trunk], targets.base_rpy)
+        J = pat.J
+        if self._com:
+            mujoco.mj_jacSubtreeCom(m, data, pat.J_base, self._trunk)
         output_rows(
-            self._jf, self._jdf, qvel, pat.feet_rows, J, pat.jdq, pat.h_des, pat.hd_des,
-            pat.a_ff, base_err, rot_err, targets.base_vel, targets.base_omega, targets.base_acc,
-            targets.base_omega_dot, pat.swing, targets.swing_pos, targets.swing_vel,
-            targets.swing_acc, pts,
+            self._jac, qvel, pat.idx, J, pat.vec, targets.base_buffer, targets.swing_buffer,
+            base_now, quat, xmat, self._pts,
         )  # fmt: skip
         # Eliminate q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31): X = J D⁻¹ from MuJoCo's sparse factor;
         # rows J q̈ + J̇q̇ = [ḧ_des − K_P h̃ − K_D h̃̇ + δ ; 0] (eq. 33), h̃ = h − h_des.
         mujoco.mj_solveM(m, data, pat.X, J)
-        F = data.qfrc_bias - data.qfrc_passive
         assemble_qp(
-            J, pat.X, F, qvel, pat.jdq, self.gravity, com, pat.h_des, pat.hd_des, pat.a_ff,
-            p.kp, p.kd, n_h, pat.n_f, pat.A, pat.b_eq, pat.g, targets.f_des, pat.stance,
-            p.gamma_f,
+            J, pat.X, bias, passive, self._F, qvel, pat.vec, self.gravity, self._prm, pat.idx,
+            pat.A, pat.b_eq, pat.g, targets.f_des,
         )  # fmt: skip
-        return F
+        return self._F
 
     def step(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
         """Solve the WBC QP (eq. 33) for the current state; call between mj_step1 and mj_step2.
@@ -641,8 +677,9 @@ class WholeBodyController:
         in ``n_failures`` and reported in ``status``.
         """
         t0 = time.perf_counter()
-        p = self.params
-        pat = self._pattern(targets.stance)
+        pat = self._patterns.get(targets.stance.tobytes())
+        if pat is None:
+            pat = self._pattern(targets.stance)
         F = self._build(data, targets, pat)
         t1 = time.perf_counter()
         try:
@@ -653,48 +690,42 @@ class WholeBodyController:
         t2 = time.perf_counter()
         self.n_steps += 1
 
-        n_f, n_h = pat.n_f, pat.n_h
-        Jc = pat.J[n_h:]
-        if x is not None and math.isfinite(float(x.sum())):  # sum is NaN/inf iff an entry is
-            tau = x[:N_JOINTS].copy()
-            f_st = x[N_JOINTS : N_JOINTS + n_f]
-            delta = x[N_JOINTS + n_f :]
-            delta_norm = math.sqrt(delta @ delta)
+        tau, f = np.empty(N_JOINTS), np.empty((N_LEGS, 3))
+        # |δ|, NaN if x has a non-finite entry (then tau, f are not written)
+        delta_norm = math.nan if x is None else solution_parts(x, pat.idx, tau, f)
+        if delta_norm == delta_norm:
             status = WBCStatus.SOLVED
             self._last_tau = tau
         else:
             self.n_failures += 1
             f_st = targets.f_des[pat.stance].ravel()
-            delta_norm = float("nan")
-            if p.fallback == "previous" and self._last_tau is not None:
+            f.fill(0.0)
+            f.reshape(-1)[pat.f_slots] = f_st
+            if self.params.fallback == "previous" and self._last_tau is not None:
                 tau = self._last_tau.copy()
                 status = WBCStatus.FALLBACK_PREVIOUS
             else:
                 # Static compensation: joint rows of eq. (31) with q̈ = 0 and f = f_des.
+                Jc = pat.J[pat.n_h :]
                 tau = np.clip(F[6:] - Jc[:, 6:].T @ f_st, -self.tau_max_Nm, self.tau_max_Nm)
                 status = WBCStatus.FALLBACK_GRAVITY
-        qacc, noslip_res = None, float("nan")
+        qacc, noslip_res = None, math.nan
         if self.diagnostics:
-            gen = Jc.T @ f_st - F
-            gen[6:] += tau
-            qacc = np.empty((1, self.model.nv))
-            mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
-            qacc = qacc.ravel()
-            noslip = Jc @ qacc + pat.jdq[n_h:]
-            noslip_res = float(np.abs(noslip).max()) if noslip.size else 0.0
-        f_out = np.zeros(3 * N_LEGS)
-        f_out[pat.f_slots] = f_st
-        return WBCOutput(
-            tau=tau,
-            f=f_out.reshape(N_LEGS, 3),
-            delta_norm=delta_norm,
-            status=status,
-            solve_time_s=t2 - t1,
-            build_time_s=t1 - t0,
-            noslip_residual=noslip_res,
-            qacc=qacc,
-            n_iter=n_iter,
-        )
+            qacc, noslip_res = self._diagnostics(data, pat, tau, f, F)
+        return WBCOutput(tau, f, delta_norm, status, t2 - t1, t1 - t0, noslip_res, qacc, n_iter)
+
+    def _diagnostics(
+        self, data: mujoco.MjData, pat: _Pattern, tau: np.ndarray, f: np.ndarray, F: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """q̈ of eq. (31) for (τ, f) and the no-slip residual max |J_c q̈ + J̇_c q̇|."""
+        Jc = pat.J[pat.n_h :]
+        gen = Jc.T @ f.reshape(-1)[pat.f_slots] - F
+        gen[6:] += tau
+        qacc = np.empty((1, self.model.nv))
+        mujoco.mj_solveM(self.model, data, qacc, gen.reshape(1, -1))
+        qacc = qacc.ravel()
+        noslip = Jc @ qacc + pat.jdq[pat.n_h :]
+        return qacc, float(np.abs(noslip).max()) if noslip.size else 0.0
 
     def qp_arrays(self, stance: np.ndarray) -> tuple[np.ndarray, ...] | None:
         """Copies of the dense daqp problem last built for a stance pattern: ``(H, g, A,

@@ -1,76 +1,124 @@
-"""Compiled assembly of the WBC QP (eq. 31–33) at 1 kHz (issue 9).
+"""Compiled parts of the WBC at 1 kHz (issue 9): targets, QP assembly (eq. 31–33), output.
 
 Profiling showed the numpy assembly of the WBC QP to cost about 40 numpy calls per 1 ms step,
-each 1–3 µs of call overhead for a few dozen flops: numpy cannot get below that, so the two
-steps around MuJoCo's ``mj_solveM`` are loops compiled by numba (``cache=True``: compiled once
-per installation and reused). MuJoCo's own functions still compute every Jacobian.
+each 1–3 µs of call overhead for a few dozen flops: numpy cannot get below that, so the steps
+around MuJoCo's ``mj_jac``/``mj_solveM`` calls are loops compiled by numba (``cache=True``:
+compiled once per installation and reused). MuJoCo's own functions still compute every
+Jacobian. A numba call costs ≈ 0.06 µs per argument, so the kernels take few, packed arrays.
 
-The arithmetic is that of the numpy expressions they replace (same operations in the same
-order per entry; dot products summed left to right).
+The arithmetic is that of the numpy / scalar Python expressions they replace (same operations
+in the same order per entry; dot products summed left to right), so the control is unchanged.
+
+Packed layouts (see :class:`robustgait.control.wbc._Pattern`):
+
+* ``idx`` (int64): ``[feet_rows (12) | stance legs (n_c) | swing legs (4 - n_c) | n_c]``;
+* ``vec`` (4, n_eq): rows J̇q̇, h_des (first n_h entries), ḣ_des, ḧ_ff;
+* ``tb`` (18,): base target pos, vel, acc, rpy, omega, omega_dot (``WBCTargets.base_buffer``);
+* ``ts`` (3, 4, 3): swing target pos, vel, acc per leg (``WBCTargets.swing_buffer``);
+* ``prm`` (4,): K_P, K_D, γ₂, 1.0 if the base output is the COM else 0.0.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-__all__ = ["assemble_qp", "output_rows", "warm_up"]
+__all__ = ["assemble_qp", "base_swing_targets", "output_rows", "solution_parts", "warm_up"]
 
 
 @njit(cache=True)
-def output_rows(
-    jf, jdf, qvel, feet_rows, J, jdq, h_des, hd_des, a_ff, base_err, rot_err, base_vel,
-    base_omega, base_acc, base_omega_dot, swing, swing_pos, swing_vel, swing_acc, pts,
-):  # fmt: skip
+def _rotation_error(quat, rpy, out):
+    """Rotation vector of R R_desᵀ (see ``wbc._rotation_error``, same scalar arithmetic)."""
+    w1, x1, y1, z1 = quat[0], quat[1], quat[2], quat[3]
+    hr, hp, hy = 0.5 * rpy[0], 0.5 * rpy[1], 0.5 * rpy[2]
+    cr, sr, cp, sp = math.cos(hr), math.sin(hr), math.cos(hp), math.sin(hp)
+    cy, sy = math.cos(hy), math.sin(hy)
+    w2 = cy * cp * cr + sy * sp * sr
+    x2 = cy * cp * sr - sy * sp * cr
+    y2 = cy * sp * cr + sy * cp * sr
+    z2 = sy * cp * cr - cy * sp * sr
+    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    x = -w1 * x2 + x1 * w2 - y1 * z2 + z1 * y2
+    y = -w1 * y2 + x1 * z2 + y1 * w2 - z1 * x2
+    z = -w1 * z2 - x1 * y2 + y1 * x2 + z1 * w2
+    if w < 0.0:  # shortest rotation
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 if s < 1e-12 else 2.0 * math.atan2(s, w) / s
+    out[0] = k * x
+    out[1] = k * y
+    out[2] = k * z
+
+
+@njit(cache=True)
+def output_rows(jac, qvel, idx, J, vec, tb, ts, base_now, quat, xmat, pts):
     """Foot rows of J and J̇q̇ (swing legs, then stance legs) and the output targets.
 
-    ``J[6:] = jf[feet_rows]``, ``jdq[6:] = (jdf q̇)[feet_rows]``; ``h_des`` is the target minus
-    the current output (base position error given as ``base_err``, orientation ``-rot_err``,
-    swing feet), ``hd_des`` and ``a_ff`` the target rates and feed-forward accelerations.
+    ``jac`` is (2, 12, nv): the four foot points' Jacobians and their time derivatives.
+    ``J[6:] = jac[0][feet_rows]``, ``J̇q̇[6:] = (jac[1] q̇)[feet_rows]``, ``J[3:6, 3:6]`` the
+    trunk rotation ``xmat`` (world ω = R ω_body); ``h_des`` is the target minus the current
+    output (base position ``tb[0:3] - base_now``, orientation minus the rotation error of
+    ``quat`` to ``tb[9:12]``, swing feet ``ts[0] - pts``), ``ḣ_des``, ``ḧ_ff`` the target rates
+    and feed-forward accelerations.
     """
     nv = qvel.shape[0]
-    for r in range(feet_rows.shape[0]):
-        src = feet_rows[r]
+    jf, jdf = jac[0], jac[1]
+    jdq, h_des, hd_des, a_ff = vec[0], vec[1], vec[2], vec[3]
+    for r in range(12):
+        src = idx[r]
         s = 0.0
         for c in range(nv):
             J[6 + r, c] = jf[src, c]
             s += jdf[src, c] * qvel[c]
         jdq[6 + r] = s
     for i in range(3):
-        h_des[i] = base_err[i]
+        for j in range(3):
+            J[3 + i, 3 + j] = xmat[3 * i + j]
+    rot_err = np.empty(3)
+    _rotation_error(quat, tb[9:12], rot_err)
+    for i in range(3):
+        h_des[i] = tb[i] - base_now[i]
         h_des[3 + i] = -rot_err[i]
-        hd_des[i] = base_vel[i]
-        hd_des[3 + i] = base_omega[i]
-        a_ff[i] = base_acc[i]
-        a_ff[3 + i] = base_omega_dot[i]
-    for k in range(swing.shape[0]):
-        leg = swing[k]
+        hd_des[i] = tb[3 + i]
+        hd_des[3 + i] = tb[12 + i]
+        a_ff[i] = tb[6 + i]
+        a_ff[3 + i] = tb[15 + i]
+    n_c = idx[16]
+    for k in range(4 - n_c):
+        leg = idx[12 + n_c + k]
         for i in range(3):
-            h_des[6 + 3 * k + i] = swing_pos[leg, i] - pts[leg, i]
-            hd_des[6 + 3 * k + i] = swing_vel[leg, i]
-            a_ff[6 + 3 * k + i] = swing_acc[leg, i]
+            h_des[6 + 3 * k + i] = ts[0, leg, i] - pts[leg, i]
+            hd_des[6 + 3 * k + i] = ts[1, leg, i]
+            a_ff[6 + 3 * k + i] = ts[2, leg, i]
 
 
 @njit(cache=True)
-def assemble_qp(
-    J, X, F, qvel, jdq, gravity, com, h_des, hd_des, a_ff, kp, kd, n_h, n_f, A, b_eq, g,
-    f_des, stance, gamma_f,
-):  # fmt: skip
+def assemble_qp(J, X, bias, passive, F, qvel, vec, gravity, prm, idx, A, b_eq, g, f_des):
     """Equality rows of eq. (33) after eliminating q̈ = D⁻¹(Sᵀτ + J_cᵀf − F) (eq. 31).
 
-    With X = J D⁻¹: ``A_eq = [X_joints, X J_cᵀ]``, ``b_eq = X F − J̇q̇`` plus, on the output
-    rows, ``ḧ_des + K_P (h_des − h) + K_D (ḣ_des − J q̇)``; with ``com`` the COM rows' J̇q̇ is
-    ``g + (X F)[0:3]`` (momentum balance, trap 15). ``g`` gets ``−γ₂ f_des`` of the stance legs.
+    ``F = bias − passive`` is written to ``F``. With X = J D⁻¹: ``A_eq = [X_joints, X J_cᵀ]``,
+    ``b_eq = X F − J̇q̇`` plus, on the output rows, ``ḧ_des + K_P (h_des − h) + K_D (ḣ_des −
+    J q̇)``; with the COM output the COM rows' J̇q̇ is ``g + (X F)[0:3]`` (momentum balance,
+    trap 15). ``g`` gets ``−γ₂ f_des`` of the stance legs.
     """
     n_eq, nv = X.shape
     nj = nv - 6
+    n_c = idx[16]
+    n_f = 3 * n_c
+    n_h = n_eq - n_f
+    kp, kd, gamma_f = prm[0], prm[1], prm[2]
+    jdq, h_des, hd_des, a_ff = vec[0], vec[1], vec[2], vec[3]
+    for c in range(nv):
+        F[c] = bias[c] - passive[c]
     XF = np.empty(n_eq)
     for r in range(n_eq):
         s = 0.0
         for c in range(nv):
             s += X[r, c] * F[c]
         XF[r] = s
-    if com:
+    if prm[3] != 0.0:
         for i in range(3):
             jdq[i] = gravity[i] + XF[i]
     for r in range(n_eq):
@@ -88,20 +136,104 @@ def assemble_qp(
                 jq += J[r, c] * qvel[c]
             b += a_ff[r] + kp * h_des[r] + kd * (hd_des[r] - jq)
         b_eq[r] = b
-    for k in range(stance.shape[0]):
+    for k in range(n_c):
+        leg = idx[12 + k]
         for i in range(3):
-            g[nj + 3 * k + i] = f_des[stance[k], i] * -gamma_f
+            g[nj + 3 * k + i] = f_des[leg, i] * -gamma_f
+
+
+@njit(cache=True)
+def solution_parts(x, idx, tau, f):
+    """Split a QP solution x = (τ, f_stance, δ): τ into ``tau``, the stance forces into their
+    rows of ``f`` (4, 3) (swing rows zero); returns |δ| (summed left to right), or NaN when an
+    entry of x is not finite (then ``tau`` and ``f`` are not written)."""
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return math.nan
+    nj = tau.shape[0]
+    n_c = idx[16]
+    for i in range(nj):
+        tau[i] = x[i]
+    for leg in range(4):
+        for i in range(3):
+            f[leg, i] = 0.0
+    for k in range(n_c):
+        leg = idx[12 + k]
+        for i in range(3):
+            f[leg, i] = x[nj + 3 * k + i]
+    s = 0.0
+    for i in range(nj + 3 * n_c, x.shape[0]):
+        s += x[i] * x[i]
+    return math.sqrt(s)
+
+
+@njit(cache=True)
+def _swing_point(p, s, apex_m, T_s, out, leg):
+    """``swing.swing_point`` (same scalar arithmetic): p = (p0, p1) (2, 3); writes
+    ``out[:, leg]`` of the (3, 4, 3) swing buffer."""
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    s2 = s * s
+    b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+    db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T_s
+    ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T_s * T_s)
+    dx, dy = p[1, 0] - p[0, 0], p[1, 1] - p[0, 1]
+    apex = max(p[0, 2], p[1, 2]) + apex_m
+    if s <= 0.5:
+        u, a, c, k = 2.0 * s, p[0, 2], apex, 2.0
+    else:
+        u, a, c, k = 2.0 * s - 1.0, apex, p[1, 2], 2.0
+    u2 = u * u
+    d = c - a
+    out[0, leg, 0] = p[0, 0] + dx * b
+    out[0, leg, 1] = p[0, 1] + dy * b
+    out[0, leg, 2] = a + d * u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
+    out[1, leg, 0] = dx * db
+    out[1, leg, 1] = dy * db
+    out[1, leg, 2] = d * k * 30.0 * u2 * (1.0 - 2.0 * u + u2) / T_s
+    out[2, leg, 0] = dx * ddb
+    out[2, leg, 1] = dy * ddb
+    out[2, leg, 2] = d * k * k * 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (T_s * T_s)
+
+
+@njit(cache=True)
+def base_swing_targets(t_s, plan, swing, apex_m, base_out, swing_out, f_des, f_out, st, st_out):
+    """All WBC targets of one tick from the interval's packed plan.
+
+    ``plan`` (4, 18): t0 in ``plan[3, 0]``, then P0, P1, P2 of the base plan as rows 0–2:
+    ``base_out = P0 + tau (P1 + tau P2)`` with ``tau = t - t0``. ``swing`` (4, 8): per leg
+    ``(p0, p1, t_lift-off, t_touchdown)``, a NaN lift-off time for a leg not in swing; each
+    swing leg's (pos, vel, acc) goes to ``swing_out[:, leg]`` (:func:`_swing_point`).
+    ``f_des`` (4, 3) and the stance mask ``st`` are copied to ``f_out`` and ``st_out``.
+    """
+    tau = t_s - plan[3, 0]
+    for i in range(18):
+        base_out[i] = plan[0, i] + tau * (plan[1, i] + tau * plan[2, i])
+    for leg in range(4):
+        st_out[leg] = st[leg]
+        for i in range(3):
+            f_out[leg, i] = f_des[leg, i]
+        t_lo = swing[leg, 6]
+        if t_lo == t_lo:
+            T = swing[leg, 7] - t_lo
+            _swing_point(swing[leg, 0:6].reshape(2, 3), (t_s - t_lo) / T, apex_m, T,
+                         swing_out, leg)  # fmt: skip
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) both kernels for the argument types the WBC
-    passes, so that no 1 kHz step pays for it (and no step's timing includes it)."""
-    nv, n_h, n_f = 18, 12, 6
-    v, m = np.zeros(nv), np.zeros((12, nv))
-    J, X, A = np.zeros((n_h + n_f, nv)), np.zeros((n_h + n_f, nv)), np.zeros((n_h + n_f, 36))
-    e, f43 = np.zeros(n_h), np.zeros((4, 3))
-    legs, rows, z3 = np.array([0, 3]), np.arange(12), np.zeros(3)
-    output_rows(m, m, v, rows, J, np.zeros(n_h + n_f), e, e.copy(), e.copy(), z3, z3, z3, z3,
-                z3, z3, legs, f43, f43, f43, f43)  # fmt: skip
-    assemble_qp(J, X, v, v, np.zeros(n_h + n_f), z3, True, e, e, e, 1.0, 1.0, n_h, n_f, A,
-                np.zeros(n_h + n_f), np.zeros(36), f43, legs, 1.0)  # fmt: skip
+    """Compile (or load from numba's cache) every kernel for the argument types the WBC and
+    the loop pass, so that no 1 kHz step pays for it (and no step's timing includes it)."""
+    nv, n_eq = 18, 18
+    v = np.zeros(nv)
+    J, X, A = np.zeros((n_eq, nv)), np.zeros((n_eq, nv)), np.zeros((n_eq + 8, 30))
+    idx = np.array([*range(12), 1, 2, 0, 3, 2], dtype=np.int64)
+    vec, tb, ts = np.zeros((4, n_eq)), np.zeros(18), np.zeros((3, 4, 3))
+    f43, z3 = np.zeros((4, 3)), np.zeros(3)
+    output_rows(np.zeros((2, 12, nv)), v, idx, J, vec, tb, ts, z3, np.array([1.0, 0, 0, 0]),
+                np.eye(3).ravel(), f43)  # fmt: skip
+    assemble_qp(J, X, v, v, v.copy(), v, vec, z3, np.zeros(4), idx, A, np.zeros(n_eq),
+                np.zeros(30), f43)  # fmt: skip
+    solution_parts(np.zeros(30), idx, np.zeros(12), f43)
+    swing = np.full((4, 8), np.nan)
+    swing[0] = (0, 0, 0, 1, 0, 0, 0.0, 0.2)
+    st = np.ones(4, dtype=np.bool_)
+    base_swing_targets(0.1, np.zeros((4, 18)), swing, 0.08, tb, ts, f43, f43.copy(), st, st.copy())

@@ -39,6 +39,7 @@ from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
+from robustgait.control.wbc_kernels import base_swing_targets
 from robustgait.model.schedule import TrotSchedule, raibert_foothold
 from robustgait.model.srb import SRBParams, cross3
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
@@ -410,16 +411,25 @@ class LayeredLoop:
 
         WBCTargets is frozen (its fields cannot be rebound) but holds numpy arrays; updating
         them in place saves validating a new record at every 1 ms step. ``tg`` is
-        :meth:`WBCTargets.packed`: its base fields are one buffer in the plan's order.
+        :meth:`WBCTargets.packed`: the base plan (t0, P0, P1, P2) and the swing legs (p0, p1,
+        lift-off and touchdown times) are packed into its ``plan_buffer`` and ``swing_plan``
+        once per plan (both change only in :meth:`_mpc_update`, which makes a new plan and
+        advances ``k``: the pair (plan, k) keys the packing), and one compiled kernel
+        evaluates the base quadratic and the swing curves (the arithmetic of
+        :func:`swing_point`) into its buffers.
         """
-        tau = t_s - plan.t0_s
-        np.add(plan.P0, tau * (plan.P1 + tau * plan.P2), out=tg.base_buffer)
-        np.copyto(tg.stance, self.contact)
-        np.copyto(tg.f_des, f_des)
-        swing = tg.swing_buffer  # (pos, vel, acc) x leg x axis
-        for leg, sw in self.swing.items():  # at most two legs; scalar math on floats
-            T = sw.t_td_s - sw.t_lo_s
-            swing_point(sw.p0_l, sw.p1_l, self.apex_m, (t_s - sw.t_lo_s) / T, T, swing[:, leg])
+        key = tg.plan_key
+        if key[0] is not plan or key[1] != self.k:
+            pb, sp = tg.plan_buffer, tg.swing_plan
+            pb[0], pb[1], pb[2], pb[3, 0] = plan.P0, plan.P1, plan.P2, plan.t0_s
+            sp.fill(np.nan)
+            for leg, sw in self.swing.items():  # at most two legs
+                sp[leg] = (*sw.p0_l, *sw.p1_l, sw.t_lo_s, sw.t_td_s)
+            key[:] = (plan, self.k)
+        base_swing_targets(
+            t_s, tg.plan_buffer, tg.swing_plan, self.apex_m, tg.base_buffer, tg.swing_buffer,
+            f_des, tg.f_des, self.contact, tg.stance,
+        )  # fmt: skip
         return tg
 
     def _probe(self, t_s: float, f_wbc: np.ndarray) -> None:
