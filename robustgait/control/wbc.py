@@ -38,7 +38,14 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from robustgait.control.wbc_kernels import assemble_qp, output_rows, solution_parts, warm_up
+from robustgait.control.wbc_kernels import (
+    KKT_OK,
+    assemble_qp,
+    kkt_solve,
+    output_rows,
+    solution_parts,
+    warm_up,
+)
 from robustgait.model.a1_names import JOINT_NAMES, LEGS
 
 __all__ = [
@@ -54,6 +61,12 @@ __all__ = [
 ]
 
 BACKENDS: tuple[str, ...] = ("daqp", "piqp")
+# Certificate of the KKT fast path (``_DaqpBackend``); each far inside daqp's own primal
+# tolerance (1e-6) so that an accepted point is as optimal as daqp's.
+KKT_PRIMAL_TOL = 1e-9  # N m, N: bounds and cone rows of the accepted point
+KKT_DUAL_TOL = 1e-9  # sign of the working set's multipliers (the cost's units, ~1e7 when active)
+KKT_EQ_TOL = 1e-9  # m/s², rad/s²: the equality (dynamics, no-slip) and working rows
+_KKT_TOL = np.array([KKT_PRIMAL_TOL, KKT_DUAL_TOL, KKT_EQ_TOL])
 N_JOINTS = 12
 N_LEGS = 4
 
@@ -222,7 +235,10 @@ class WBCOutput:
         (NaN with ``diagnostics`` off).
     qacc : (18,) generalized acceleration implied by (tau, f) through eq. (31) (None with
         ``diagnostics`` off).
-    n_iter : solver iterations (0 on a fallback before any solver ran).
+    n_iter : daqp's (or PIQP's) iterations; 0 on the KKT fast path (the previous working set
+        was certified optimal: no iteration needed) and on a fallback before any solver ran.
+    fast_path : whether the certified KKT fast path solved this step (``WholeBodyController``:
+        ``kkt_fast_path``; daqp solved it otherwise).
     """
 
     tau: np.ndarray
@@ -234,6 +250,7 @@ class WBCOutput:
     noslip_residual: float
     qacc: np.ndarray | None
     n_iter: int
+    fast_path: bool = False
 
 
 def matrix_from_rpy(rpy: np.ndarray) -> np.ndarray:
@@ -363,21 +380,46 @@ class _Pattern:
 
 
 class _DaqpBackend:
-    """Dense DAQP workspace of one stance pattern, reused with ``update`` (working set kept)."""
+    """Dense DAQP workspace of one stance pattern, reused with ``update`` (working set kept),
+    behind the certified KKT fast path.
+
+    Fast path (``fast``): the QP is first solved on the working set of the previous solve of
+    this pattern (its bounds fixed, its cone rows held as equalities) by one Cholesky solve
+    of the KKT system (:func:`~robustgait.control.wbc_kernels.kkt_solve`; H is diagonal), and
+    that point is accepted only when the KKT conditions certify it optimal: every bound and
+    cone row holds to :data:`KKT_PRIMAL_TOL`, the equality and working rows to
+    :data:`KKT_EQ_TOL`, and the multipliers of the working set have the right sign to
+    :data:`KKT_DUAL_TOL`. The QP is strictly convex, so a certified point is its unique
+    optimum (up to those tolerances), the one daqp would return. Otherwise daqp solves it as
+    before and its active set becomes the next guess.
+    """
 
     def __init__(self, pat: _Pattern) -> None:
         import daqp
 
         self._daqp = daqp
         n, n_eq, n_g = pat.n, pat.n_eq, pat.G.shape[0]
+        self._n, self._n_eq = n, n_eq
         self._bu = np.concatenate([pat.x_hi, np.zeros(n_eq + n_g)])
         self._bl = np.concatenate([pat.x_lo, np.zeros(n_eq), np.full(n_g, -np.inf)])
         self._sense = np.zeros(n + n_eq + n_g, dtype=np.int32)
         self._sense[n : n + n_eq] = 5  # equality rows
         self._eq = slice(n, n + n_eq)
         self._model: object | None = None
+        self._Hd = np.ascontiguousarray(np.diag(pat.H))
+        self._ws = np.zeros(n + n_g, dtype=np.int8)  # working set guess (kkt_solve's layout)
+        self._x = np.zeros(n)
+        self._lam = np.zeros(n_eq + n_g)
 
-    def solve(self, pat: _Pattern) -> tuple[np.ndarray | None, int]:
+    def solve(self, pat: _Pattern, fast: bool) -> tuple[np.ndarray | None, int, bool]:
+        """(x or None, daqp iterations, whether the certified fast path solved it)."""
+        if fast:
+            code = kkt_solve(
+                self._Hd, pat.g, pat.A, pat.b_eq, pat.x_lo, pat.x_hi, self._n_eq, self._ws,
+                _KKT_TOL, self._x, self._lam,
+            )  # fmt: skip
+            if code == KKT_OK:
+                return self._x, 0, True
         self._bu[self._eq] = pat.b_eq
         self._bl[self._eq] = pat.b_eq
         if self._model is None:
@@ -385,15 +427,20 @@ class _DaqpBackend:
             flag, _ = self._model.setup(pat.H, pat.g, pat.A, self._bu, self._bl, self._sense)
             if flag < 0:
                 self._model = None
-                return None, 0
+                return None, 0, False
         elif self._model.update(f=pat.g, A=pat.A, bupper=self._bu, blower=self._bl) < 0:
             self._model = None
-            return None, 0
+            return None, 0, False
         x, _, exitflag, info = self._model.solve()
         if exitflag < 1:
             self._model = None  # the next solve starts from a clean workspace
-            return None, int(info.get("iterations", 0))
-        return np.asarray(x, dtype=float), int(info["iterations"])
+            return None, int(info.get("iterations", 0)), False
+        # daqp's multipliers: > 0 at an upper bound (or an active cone row), < 0 at a lower
+        lam = info["lam"]
+        n = self._n
+        np.sign(lam[:n], out=self._ws[:n], casting="unsafe")
+        np.not_equal(lam[n + self._n_eq :], 0.0, out=self._ws[n:], casting="unsafe")
+        return np.asarray(x, dtype=float), int(info["iterations"]), False
 
 
 class _PiqpBackend:
@@ -405,7 +452,8 @@ class _PiqpBackend:
         self._piqp = piqp
         self._solver: object | None = None
 
-    def solve(self, pat: _Pattern) -> tuple[np.ndarray | None, int]:
+    def solve(self, pat: _Pattern, fast: bool) -> tuple[np.ndarray | None, int, bool]:
+        """(x or None, PIQP iterations, False): no fast path (PIQP is not exact)."""
         piqp = self._piqp
         A_eq = np.asfortranarray(pat.A_eq)
         if self._solver is None:
@@ -430,8 +478,8 @@ class _PiqpBackend:
         n_iter = int(self._solver.result.info.iter)
         if status != piqp.PIQP_SOLVED:
             self._solver = None
-            return None, n_iter
-        return np.array(self._solver.result.x, dtype=float), n_iter
+            return None, n_iter, False
+        return np.array(self._solver.result.x, dtype=float), n_iter, False
 
 
 class WholeBodyController:
@@ -450,6 +498,9 @@ class WholeBodyController:
     ----------
     n_steps, n_failures : int
         Steps taken and failed solves (handled by the fallback of ``params.fallback``).
+    kkt_fast_path : bool
+        With daqp (the default): try the certified KKT solve on the previous working set
+        before daqp (see ``_DaqpBackend``); ``n_fast`` counts the steps it solved.
     diagnostics : bool
         Whether each step also computes q̈ and the no-slip residual of its solution (on by
         default; the layered loop turns it off for campaigns).
@@ -481,6 +532,8 @@ class WholeBodyController:
         self.tau_max_Nm = np.minimum(self.params.tau_max_Nm, ctrl_max)
         self.n_steps = 0
         self.n_failures = 0
+        self.n_fast = 0
+        self.kkt_fast_path = backend == "daqp"
         self.diagnostics = True
         self._patterns: dict[bytes, _Pattern] = {}
         self._last_tau: np.ndarray | None = None
@@ -683,9 +736,9 @@ class WholeBodyController:
         F = self._build(data, targets, pat)
         t1 = time.perf_counter()
         try:
-            x, n_iter = pat.backend.solve(pat)
+            x, n_iter, fast = pat.backend.solve(pat, self.kkt_fast_path)
         except Exception:  # noqa: BLE001 - a solver error must never stop the simulation
-            x, n_iter = None, 0
+            x, n_iter, fast = None, 0, False
             pat.backend = self._new_backend(pat)
         t2 = time.perf_counter()
         self.n_steps += 1
@@ -696,6 +749,7 @@ class WholeBodyController:
         if delta_norm == delta_norm:
             status = WBCStatus.SOLVED
             self._last_tau = tau
+            self.n_fast += fast
         else:
             self.n_failures += 1
             f_st = targets.f_des[pat.stance].ravel()
@@ -712,7 +766,9 @@ class WholeBodyController:
         qacc, noslip_res = None, math.nan
         if self.diagnostics:
             qacc, noslip_res = self._diagnostics(data, pat, tau, f, F)
-        return WBCOutput(tau, f, delta_norm, status, t2 - t1, t1 - t0, noslip_res, qacc, n_iter)
+        return WBCOutput(
+            tau, f, delta_norm, status, t2 - t1, t1 - t0, noslip_res, qacc, n_iter, fast
+        )
 
     def _diagnostics(
         self, data: mujoco.MjData, pat: _Pattern, tau: np.ndarray, f: np.ndarray, F: np.ndarray
@@ -735,7 +791,9 @@ class WholeBodyController:
         if pat is None or not isinstance(pat.backend, _DaqpBackend):
             return None
         b = pat.backend
-        return tuple(a.copy() for a in (pat.H, pat.g, pat.A, b._bu, b._bl, b._sense))
+        bu, bl = b._bu.copy(), b._bl.copy()
+        bu[b._eq] = bl[b._eq] = pat.b_eq  # the fast path leaves daqp's bounds as they were
+        return tuple(a.copy() for a in (pat.H, pat.g, pat.A)) + (bu, bl, b._sense.copy())
 
     def advance(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
         """One simulation step with the WBC in the loop (DESIGN trap 14).

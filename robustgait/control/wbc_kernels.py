@@ -25,7 +25,15 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["assemble_qp", "base_swing_targets", "output_rows", "solution_parts", "warm_up"]
+__all__ = [
+    "KKT_OK",
+    "assemble_qp",
+    "base_swing_targets",
+    "kkt_solve",
+    "output_rows",
+    "solution_parts",
+    "warm_up",
+]
 
 
 @njit(cache=True)
@@ -233,7 +241,175 @@ def warm_up() -> None:
     assemble_qp(J, X, v, v, v.copy(), v, vec, z3, np.zeros(4), idx, A, np.zeros(n_eq),
                 np.zeros(30), f43)  # fmt: skip
     solution_parts(np.zeros(30), idx, np.zeros(12), f43)
+    H, ws = np.ones(30), np.zeros(30 + 8, dtype=np.int8)
+    kkt_solve(H, np.zeros(30), A, np.zeros(n_eq), -H, H, n_eq, ws, np.full(3, 1e-9), np.zeros(30),
+              np.zeros(n_eq + 8))  # fmt: skip
     swing = np.full((4, 8), np.nan)
     swing[0] = (0, 0, 0, 1, 0, 0, 0.0, 0.2)
     st = np.ones(4, dtype=np.bool_)
     base_swing_targets(0.1, np.zeros((4, 18)), swing, 0.08, tb, ts, f43, f43.copy(), st, st.copy())
+
+
+# ---------------------------------------------------------------- certified KKT fast path
+KKT_OK, KKT_NOT_PD, KKT_PRIMAL, KKT_DUAL, KKT_EQ = 0, 1, 2, 3, 4  # kkt_solve outcomes
+N_REFINE = 2  # refinement steps of kkt_solve (the second helps with cone rows in the set)
+
+
+@njit(cache=True)
+def _chol_solve(L, y):
+    """y <- (L Lᵀ)⁻¹ y with L lower triangular."""
+    m = y.shape[0]
+    for i in range(m):  # forward: L z = y
+        s = y[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    for i in range(m - 1, -1, -1):  # backward: Lᵀ v = z
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= L[k, i] * y[k]
+        y[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def kkt_solve(Hd, g, A, b_eq, x_lo, x_hi, n_eq, ws, tol, x, lam):
+    """Solve the WBC QP on a guessed working set and certify it (KKT conditions).
+
+    The QP is ``min ½xᵀdiag(Hd)x + gᵀx`` s.t. ``A[:n_eq] x = b_eq``, ``A[n_eq:] x <= 0`` and
+    ``x_lo <= x <= x_hi``. ``ws`` (n + n_g, int8) is the working set: per variable 0 free,
+    1 at its upper and -1 at its lower bound; per inequality row 1 if held as an equality.
+    With the fixed variables at their bounds and the working rows C as equalities, the
+    stationarity ``Hd x + g = Cᵀλ`` gives ``x_F = Hd_F⁻¹(C_Fᵀλ − g_F)`` and
+    ``(C_F Hd_F⁻¹ C_Fᵀ) λ = d + C_F Hd_F⁻¹ g_F`` (Cholesky; d the rows' right-hand sides
+    minus the fixed variables' part). ``x`` receives the solution and ``lam`` (n_eq + n_g)
+    the multipliers of the equality and working rows (zero for the other rows).
+
+    Returns :data:`KKT_OK` only if the point is optimal to the tolerances ``tol`` =
+    (primal, dual, equality): every bound and inequality row holds to ``tol[0]``, the working
+    rows' multipliers have the sign of an active ``<=`` row (λ <= ``tol[1]``) and the fixed
+    variables' reduced gradients that of an active bound (>= −``tol[1]`` at a lower, <=
+    ``tol[1]`` at an upper bound), and the equality and working rows hold to ``tol[2]``.
+    For a strictly convex QP these conditions characterise the unique optimum. Otherwise
+    the reason (:data:`KKT_NOT_PD`, :data:`KKT_PRIMAL`, :data:`KKT_DUAL`, :data:`KKT_EQ`).
+    """
+    n = Hd.shape[0]
+    n_rows = A.shape[0]
+    hinv = np.empty(n)
+    for i in range(n):
+        if ws[i] == 0:
+            hinv[i] = 1.0 / Hd[i]
+            x[i] = 0.0
+        else:
+            hinv[i] = 0.0
+            x[i] = x_hi[i] if ws[i] > 0 else x_lo[i]
+    rows = np.empty(n_rows, np.int64)
+    m = 0
+    for r in range(n_rows):
+        if r < n_eq or ws[n + r - n_eq] != 0:
+            rows[m] = r
+            m += 1
+    # Loops run over i outermost with independent sums inside (vectorizable; each sum still
+    # adds its terms in the order of i), and skip the many zeros of A (δ's −I, cone rows).
+    CT = np.empty((n, m))  # the working rows, transposed
+    y = np.empty(m)
+    for a in range(m):
+        ra = rows[a]
+        y[a] = b_eq[ra] if ra < n_eq else 0.0
+        for i in range(n):
+            CT[i, a] = A[ra, i]
+    L = np.zeros((m, m))
+    for i in range(n):
+        ci = CT[i]
+        if ws[i] != 0:
+            xi = x[i]
+            for a in range(m):
+                y[a] -= ci[a] * xi
+            continue
+        hi = hinv[i]
+        gi = g[i]
+        for a in range(m):
+            if ci[a] != 0.0:
+                w = ci[a] * hi
+                y[a] += w * gi
+                La = L[a]
+                for c in range(a + 1):
+                    La[c] += w * ci[c]
+    for j in range(m):  # Cholesky L Lᵀ of the Schur complement (lower triangle)
+        s = L[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return KKT_NOT_PD
+        ljj = math.sqrt(s)
+        L[j, j] = ljj
+        for i in range(j + 1, m):
+            s = L[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / ljj
+    _chol_solve(L, y)
+    for i in range(n):  # x_F = Hd_F⁻¹ (C_Fᵀλ − g_F)
+        if ws[i] == 0:
+            ci = CT[i]
+            s = -g[i]
+            for a in range(m):
+                s += ci[a] * y[a]
+            x[i] = hinv[i] * s
+    # Iterative refinement, applied as increments: x_F is a sum of terms as large
+    # as the multipliers (~1e5) cancelling to a few N m, so it holds the rows only to ~1e-9;
+    # the increments from the rows' residual are small and bring them to ~1e-14 (daqp ~1e-11).
+    res = np.empty(m)
+    for _ in range(N_REFINE):
+        for a in range(m):
+            ra = rows[a]
+            res[a] = b_eq[ra] if ra < n_eq else 0.0
+        for i in range(n):
+            ci = CT[i]
+            xi = x[i]
+            for a in range(m):
+                res[a] -= ci[a] * xi
+        _chol_solve(L, res)
+        for a in range(m):
+            y[a] += res[a]
+        for i in range(n):
+            if ws[i] == 0:
+                ci = CT[i]
+                s = 0.0
+                for a in range(m):
+                    s += ci[a] * res[a]
+                x[i] += hinv[i] * s
+    for r in range(n_rows):
+        lam[r] = 0.0
+    for a in range(m):
+        lam[rows[a]] = y[a]
+    ptol, dtol, etol = tol[0], tol[1], tol[2]
+    for i in range(n):  # bounds of x_F; reduced gradients certify the fixed variables
+        if ws[i] == 0:
+            if x[i] < x_lo[i] - ptol or x[i] > x_hi[i] + ptol:
+                return KKT_PRIMAL
+        else:
+            ci = CT[i]
+            s = 0.0
+            for a in range(m):
+                s += ci[a] * y[a]
+            grad = Hd[i] * x[i] + g[i] - s  # = μ_lower − μ_upper
+            if (ws[i] > 0 and grad > dtol) or (ws[i] < 0 and grad < -dtol):
+                return KKT_DUAL
+    Ax = np.zeros(n_rows)
+    for i in range(n):
+        xi = x[i]
+        for r in range(n_rows):
+            Ax[r] += A[r, i] * xi
+    for r in range(n_rows):
+        s = Ax[r]
+        if r < n_eq:
+            if abs(s - b_eq[r]) > etol:
+                return KKT_EQ
+        elif ws[n + r - n_eq] != 0:
+            if abs(s) > etol:
+                return KKT_EQ
+            if lam[r] > dtol:  # an active G x <= 0 row needs λ = −ν <= 0
+                return KKT_DUAL
+        elif s > ptol:
+            return KKT_PRIMAL
+    return KKT_OK
