@@ -1,7 +1,8 @@
 """Benchmark of the whole-body controller (eq. 31–33) on the project's A1.
 
 Runs a 2 s standing simulation per QP backend (all four feet in stance, targets = the initial
-pose, f_des = m g / 4) and prints the median and 99th percentile, in µs, of
+pose, f_des = m g / 4; ``daqp`` with and without the certified KKT fast path) and prints the
+median and 99th percentile, in µs, of
 
 * ``build``: assembling the QP (kinematics, Jacobians, J̇q̇, D⁻¹ solves, dense matrices),
 * ``solve``: the QP solve,
@@ -32,13 +33,14 @@ def _stats_us(samples: list[float]) -> str:
     return f"median {np.median(a):8.1f}   p99 {np.percentile(a, 99):8.1f}   max {a.max():8.1f}"
 
 
-def run(backend: str, seconds: float) -> dict[str, list[float]]:
+def run(backend: str, seconds: float, fast: bool = True) -> dict[str, list[float]]:
     """One standing run; returns per-step wall times in seconds."""
     model = load_model()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
     mujoco.mj_forward(model, data)
     wbc = WholeBodyController(model, backend=backend)
+    wbc.kkt_fast_path = fast and backend == "daqp"
     targets = wbc.hold_targets(data)
     times: dict[str, list[float]] = {"build": [], "solve": [], "build+solve": [], "mj_step": []}
     z0 = targets.base_pos[2]
@@ -58,7 +60,8 @@ def run(backend: str, seconds: float) -> dict[str, list[float]]:
         times["mj_step"].append((t1 - t0) + (t3 - t2))
         worst_dz = max(worst_dz, abs(wbc.base_position(data)[2] - z0))
     print(
-        f"[{backend}] {len(times['solve'])} steps, failures {wbc.n_failures}, "
+        f"[{backend}{' + KKT fast path' if wbc.kkt_fast_path else ''}] {len(times['solve'])} "
+        f"steps, failures {wbc.n_failures}, fast path {wbc.n_fast}, "
         f"max |COM height error| {worst_dz * 1e3:.2f} mm"
     )
     return times
@@ -71,8 +74,9 @@ def main() -> None:
     args = parser.parse_args()
     host = f"{platform.machine()}, {os.cpu_count()} cpus"
     print(f"mujoco {mujoco.__version__}, numpy {np.__version__}, {host}")
-    for backend in args.backends:
-        times = run(backend, args.seconds)
+    runs = [(b, True) for b in args.backends] + [("daqp", False)] * ("daqp" in args.backends)
+    for backend, fast in runs:
+        times = run(backend, args.seconds, fast)
         for key, samples in times.items():
             print(f"  {key:12s} {_stats_us(samples)}  µs")
 
