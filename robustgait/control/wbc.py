@@ -26,6 +26,13 @@ roll, pitch, yaw, Z-Y-X) and the swing-foot positions (foot-sphere centres, worl
 Timing (DESIGN trap 14): call :meth:`WholeBodyController.step` between ``mj_step1`` and
 ``mj_step2`` (or use :meth:`WholeBodyController.advance`), and read contact forces after
 ``mj_step2``.
+
+Speed (issue 9): the QP is built in place by MuJoCo's Jacobians and two compiled kernels
+(:mod:`.wbc_kernels`, the arithmetic of the numpy it replaced), and solved first by a
+certified KKT fast path: one Cholesky solve on the previous working set, accepted only when
+the KKT conditions prove it optimal, else daqp (``_DaqpBackend``). On flat ground the working
+set is empty and the fast path solves every step; the two agree to ~1e-12
+(``tests/test_wbc_kkt.py``).
 """
 
 from __future__ import annotations
