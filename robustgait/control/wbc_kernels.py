@@ -129,14 +129,25 @@ def assemble_qp(J, X, bias, passive, F, qvel, vec, gravity, prm, idx, A, b_eq, g
     if prm[3] != 0.0:
         for i in range(3):
             jdq[i] = gravity[i] + XF[i]
+    # X J_cᵀ: each entry summed over c in order, the n_f sums of a row side by side (the same
+    # bits as one dot product after another, without waiting on each sum's additions)
+    JcT = np.empty((nv, n_f))
+    for j in range(n_f):
+        for c in range(nv):
+            JcT[c, j] = J[n_h + j, c]
+    acc = np.empty(n_f)
     for r in range(n_eq):
         for c in range(nj):
             A[r, c] = X[r, 6 + c]
         for j in range(n_f):
-            s = 0.0
-            for c in range(nv):
-                s += X[r, c] * J[n_h + j, c]
-            A[r, nj + j] = s
+            acc[j] = 0.0
+        for c in range(nv):
+            xc = X[r, c]
+            Jc = JcT[c]
+            for j in range(n_f):
+                acc[j] += xc * Jc[j]
+        for j in range(n_f):
+            A[r, nj + j] = acc[j]
         b = XF[r] - jdq[r]
         if r < n_h:
             jq = 0.0
