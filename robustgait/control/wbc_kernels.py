@@ -263,7 +263,8 @@ def warm_up() -> None:
 
 # ---------------------------------------------------------------- certified KKT fast path
 KKT_OK, KKT_NOT_PD, KKT_PRIMAL, KKT_DUAL, KKT_EQ = 0, 1, 2, 3, 4  # kkt_solve outcomes
-N_REFINE = 2  # refinement steps of kkt_solve (the second helps with cone rows in the set)
+N_REFINE = 2  # refinement steps of kkt_solve with inequalities in the working set (one without:
+# it already brings the rows to ~1e-14; the second helps when bounds or cone rows are fixed)
 
 
 @njit(cache=True)
@@ -370,7 +371,10 @@ def kkt_solve(Hd, g, A, b_eq, x_lo, x_hi, n_eq, ws, tol, x, lam):
     # as the multipliers (~1e5) cancelling to a few N m, so it holds the rows only to ~1e-9;
     # the increments from the rows' residual are small and bring them to ~1e-14 (daqp ~1e-11).
     res = np.empty(m)
-    for _ in range(N_REFINE):
+    n_fixed = 0
+    for i in range(n):
+        n_fixed += ws[i] != 0
+    for _ in range(N_REFINE if (m > n_eq or n_fixed > 0) else 1):
         for a in range(m):
             ra = rows[a]
             res[a] = b_eq[ra] if ra < n_eq else 0.0
