@@ -20,7 +20,7 @@ from robustgait.control.wbc import (
     matrix_from_rpy,
     rpy_from_matrix,
 )
-from robustgait.control.wbc import _rotation_error as rotation_error
+from robustgait.control.wbc_kernels import rotation_error as rotation_error_kernel
 from robustgait.sim.a1 import (
     LEGS,
     A1Params,
@@ -285,6 +285,12 @@ def test_rpy_round_trip() -> None:
     np.testing.assert_allclose(R.reshape(3, 3), matrix_from_rpy(rpy), atol=1e-12)
 
 
+def rotation_error(quat: np.ndarray, rpy_des: np.ndarray) -> np.ndarray:
+    out = np.empty(3)
+    rotation_error_kernel(quat, rpy_des, out)
+    return out
+
+
 def test_rotation_error_is_the_log_map() -> None:
     """The orientation output's error is the rotation vector of R R_desᵀ (world axes)."""
     rng = np.random.default_rng(3)
@@ -295,6 +301,8 @@ def test_rotation_error_is_the_log_map() -> None:
         R_err = matrix_from_rpy(rpy) @ matrix_from_rpy(rpy_des).T
         expected = Rotation.from_matrix(R_err).as_rotvec()
         np.testing.assert_allclose(rotation_error(quat, rpy_des), expected, atol=1e-12)
+        # -q is the same rotation: the shortest-rotation branch gives the same vector
+        np.testing.assert_allclose(rotation_error(-quat, rpy_des), expected, atol=1e-12)
 
 
 def test_standing_with_payload(model: mujoco.MjModel) -> None:

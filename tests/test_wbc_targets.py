@@ -1,8 +1,9 @@
 """The WBC's compiled targets and packed records (issue 9) equal the Python they replace.
 
 Same control means the same bits: the kernels repeat the scalar arithmetic of
-:func:`robustgait.control.swing.swing_point`, of the base plan's quadratic and of
-``wbc._rotation_error``, so the comparisons here are exact.
+:func:`robustgait.control.swing.swing_point` and of the base plan's quadratic, so the
+comparisons here are exact. (The orientation error, ``wbc_kernels.rotation_error``, is checked
+against the log map in ``tests/test_wbc.py``.)
 """
 
 from __future__ import annotations
@@ -11,8 +12,6 @@ import numpy as np
 
 from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCTargets
-from robustgait.control.wbc import _rotation_error as rotation_error
-from robustgait.control.wbc_kernels import _rotation_error as rotation_error_kernel
 from robustgait.control.wbc_kernels import base_swing_targets
 
 
@@ -42,17 +41,6 @@ def test_targets_kernel_is_the_python_arithmetic() -> None:
             swing_point(p0[k], p1[k], apex, (t_s - t0) / T, T, out)
             assert np.array_equal(tg.swing_buffer[:, leg], out)
         assert np.array_equal(tg.f_des, f_des) and np.array_equal(tg.stance, stance)
-
-
-def test_rotation_error_kernel_is_the_python_arithmetic() -> None:
-    rng = np.random.default_rng(12)
-    for _ in range(50):
-        quat = rng.normal(size=4)
-        quat /= np.linalg.norm(quat)
-        rpy = rng.uniform(-1.5, 1.5, 3)
-        out = np.empty(3)
-        rotation_error_kernel(quat, rpy, out)
-        assert np.array_equal(out, rotation_error(quat, rpy))
 
 
 def test_every_record_is_packed() -> None:

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from robustgait.control.dense_kernels import cholesky_in_place, cholesky_solve
+
 __all__ = [
     "build_qp",
     "interior_solution",
@@ -154,29 +156,14 @@ def interior_solution(H, g, G, h, lb, ub, L, U):  # fmt: skip
     constraint is violated by more than its primal tolerance); if not, or if H is not
     positive definite, the caller solves the QP."""
     n = H.shape[0]
-    for j in range(n):
-        d = H[j, j]
-        for e in range(j):
-            d -= L[j, e] * L[j, e]
-        if not d > 0.0:
-            return False
-        d = math.sqrt(d)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            acc = H[i, j]
-            for e in range(j):
-                acc -= L[i, e] * L[j, e]
-            L[i, j] = acc / d
-    for i in range(n):  # L y = -g
-        acc = -g[i]
-        for e in range(i):
-            acc -= L[i, e] * U[e]
-        U[i] = acc / L[i, i]
-    for i in range(n - 1, -1, -1):  # L' U = y
-        acc = U[i]
-        for e in range(i + 1, n):
-            acc -= L[e, i] * U[e]
-        U[i] = acc / L[i, i]
+    for i in range(n):
+        for j in range(i + 1):
+            L[i, j] = H[i, j]
+    if not cholesky_in_place(L, n):
+        return False
+    for i in range(n):
+        U[i] = -g[i]
+    cholesky_solve(L, U)  # L y = -g, then Lᵀ U = y
     for i in range(n):
         if not (lb[i] <= U[i] <= ub[i]):
             return False

@@ -323,40 +323,6 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     )
 
 
-def _quat_from_rpy(rpy: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy.tolist()
-    hr, hp, hy = 0.5 * r, 0.5 * p, 0.5 * y
-    cr, sr, cp, sp = math.cos(hr), math.sin(hr), math.cos(hp), math.sin(hp)
-    cy, sy = math.cos(hy), math.sin(hy)
-    return (
-        cy * cp * cr + sy * sp * sr,
-        cy * cp * sr - sy * sp * cr,
-        cy * sp * cr + sy * cp * sr,
-        sy * cp * cr - cy * sp * sr,
-    )
-
-
-def _rotation_error(quat: np.ndarray, rpy_des: np.ndarray) -> np.ndarray:
-    """Rotation vector of R R_desᵀ in world axes (its rate is ω − ω_des for small errors).
-
-    ``quat`` is the trunk's (w, x, y, z) quaternion. Computed as q ⊗ q_des⁻¹ in scalar math:
-    no gimbal lock and no yaw wrap-around, unlike a difference of roll-pitch-yaw angles.
-    """
-    w1, x1, y1, z1 = quat.tolist()
-    w2, x2, y2, z2 = _quat_from_rpy(rpy_des)
-    # q1 ⊗ conj(q2)
-    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
-    x = -w1 * x2 + x1 * w2 - y1 * z2 + z1 * y2
-    y = -w1 * y2 + x1 * z2 + y1 * w2 - z1 * x2
-    z = -w1 * z2 - x1 * y2 + y1 * x2 + z1 * w2
-    if w < 0.0:  # shortest rotation
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 if s < 1e-12 else 2.0 * math.atan2(s, w) / s
-    return np.array([k * x, k * y, k * z])
-
-
 @dataclass
 class _Pattern:
     """Per-stance-pattern constants and work arrays of the QP.

@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
+from robustgait.control.dense_kernels import cholesky_in_place, cholesky_solve
+
 __all__ = [
     "KKT_OK",
     "assemble_qp",
@@ -37,8 +39,14 @@ __all__ = [
 
 
 @njit(cache=True)
-def _rotation_error(quat, rpy, out):
-    """Rotation vector of R R_desᵀ (see ``wbc._rotation_error``, same scalar arithmetic)."""
+def rotation_error(quat, rpy, out):
+    """Rotation vector of R R_desᵀ in world axes into ``out`` (its rate is ω − ω_des for small
+    errors; the orientation output of eq. 32).
+
+    ``quat`` is the trunk's (w, x, y, z) quaternion and R_des = Rz(yaw) Ry(pitch) Rx(roll) of
+    ``rpy``. Computed as q ⊗ q_des⁻¹ in scalar math: no gimbal lock and no yaw wrap-around,
+    unlike a difference of roll-pitch-yaw angles.
+    """
     w1, x1, y1, z1 = quat[0], quat[1], quat[2], quat[3]
     hr, hp, hy = 0.5 * rpy[0], 0.5 * rpy[1], 0.5 * rpy[2]
     cr, sr, cp, sp = math.cos(hr), math.sin(hr), math.cos(hp), math.sin(hp)
@@ -85,7 +93,7 @@ def output_rows(jac, qvel, idx, J, vec, tb, ts, base_now, quat, xmat, pts):
         for j in range(3):
             J[3 + i, 3 + j] = xmat[3 * i + j]
     rot_err = np.empty(3)
-    _rotation_error(quat, tb[9:12], rot_err)
+    rotation_error(quat, tb[9:12], rot_err)
     for i in range(3):
         h_des[i] = tb[i] - base_now[i]
         h_des[3 + i] = -rot_err[i]
@@ -268,22 +276,6 @@ N_REFINE = 2  # refinement steps of kkt_solve with inequalities in the working s
 
 
 @njit(cache=True)
-def _chol_solve(L, y):
-    """y <- (L Lᵀ)⁻¹ y with L lower triangular."""
-    m = y.shape[0]
-    for i in range(m):  # forward: L z = y
-        s = y[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    for i in range(m - 1, -1, -1):  # backward: Lᵀ v = z
-        s = y[i]
-        for k in range(i + 1, m):
-            s -= L[k, i] * y[k]
-        y[i] = s / L[i, i]
-
-
-@njit(cache=True)
 def kkt_solve(Hd, g, A, b_eq, x_lo, x_hi, n_eq, ws, tol, x, lam):
     """Solve the WBC QP on a guessed working set and certify it (KKT conditions).
 
@@ -346,20 +338,9 @@ def kkt_solve(Hd, g, A, b_eq, x_lo, x_hi, n_eq, ws, tol, x, lam):
                 La = L[a]
                 for c in range(a + 1):
                     La[c] += w * ci[c]
-    for j in range(m):  # Cholesky L Lᵀ of the Schur complement (lower triangle)
-        s = L[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return KKT_NOT_PD
-        ljj = math.sqrt(s)
-        L[j, j] = ljj
-        for i in range(j + 1, m):
-            s = L[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / ljj
-    _chol_solve(L, y)
+    if not cholesky_in_place(L, m):  # L Lᵀ of the Schur complement (lower triangle)
+        return KKT_NOT_PD
+    cholesky_solve(L, y)
     for i in range(n):  # x_F = Hd_F⁻¹ (C_Fᵀλ − g_F)
         if ws[i] == 0:
             ci = CT[i]
@@ -383,7 +364,7 @@ def kkt_solve(Hd, g, A, b_eq, x_lo, x_hi, n_eq, ws, tol, x, lam):
             xi = x[i]
             for a in range(m):
                 res[a] -= ci[a] * xi
-        _chol_solve(L, res)
+        cholesky_solve(L, res)
         for a in range(m):
             y[a] += res[a]
         for i in range(n):
