@@ -80,7 +80,10 @@ def success_plot(root: Group, path: Path) -> Path:
     ax.set_ylabel("success rate (Wilson 95 %)")
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3, axis="y")
-    ax.set_title(f"'{root.attrs['scenario']}': {n_tr} seeded trials per controller")
+    where = f"{root.attrs.get('plant', 'srb')}, '{root.attrs['scenario']}'"
+    if "magnitude" in root.attrs:
+        where += f" at {root.attrs['magnitude_field']} = {root.attrs['magnitude']:g}"
+    ax.set_title(f"{where}: {n_tr} paired trials per controller")
     return save(fig, path)
 
 
