@@ -138,7 +138,10 @@ def validate(
     scenario: Annotated[str, typer.Option("--scenario", help="a [scenarios.NAME] of the spec")],
     plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
     controller: Annotated[
-        str, typer.Option("--controller", help="a controller of validation.laws, or all")
+        str,
+        typer.Option(
+            "--controller", help="a controller of validation.laws, a comma-separated list, or all"
+        ),
     ] = "all",
     sweep: Annotated[
         str | None, typer.Option("--sweep", help="'peak': largest survivable push per axis")
@@ -185,8 +188,12 @@ def validate(
     folder = out_dir or default_out_dir(s)
     if plant not in ("srb", "a1"):
         _fail(f"--plant {plant}: choose srb (template) or a1 (full-order MuJoCo)")
-    names = tuple(CONTROLLERS) if controller == "all" else (controller,)
-    if any(n not in CONTROLLERS for n in names):
+    names = (
+        tuple(CONTROLLERS)
+        if controller == "all"
+        else tuple(dict.fromkeys(n.strip() for n in controller.split(",")))
+    )
+    if not names or any(n not in CONTROLLERS for n in names):
         _fail(f"--controller {controller}: choose {', '.join(CONTROLLERS)} or all")
     if workers is not None and workers < 1:
         _fail(f"--workers {workers}: need at least one worker")

@@ -96,6 +96,7 @@ def test_a_field_of_another_kind_is_refused(tmp_path) -> None:
             "no Dask scheduler answers",
         ),
         (["--scenario", "flat", "--plant", "a1", "--model", "missing.xml"], "no such MJCF"),
+        (["--scenario", "random_force", "--controller", "normal,pid"], "--controller normal,pid"),
     ],
 )
 def test_bad_campaign_input_is_one_line(pipeline, args, needle) -> None:
@@ -157,6 +158,11 @@ def test_kill_minus_9_then_resume_loses_and_repeats_nothing(pipeline) -> None:
     assert _records(folder / "records") == after
     with h5py.File(art) as h:
         assert h.attrs["trials_done"] == 5 * len(CONTROLLERS) and h["normal"].attrs["trials"] == 5
+    pair = [*args, "--controller", "normal,h2"]  # a subset of the controllers: no runs either
+    assert _cli(*pair).exit_code == 0
+    assert _records(folder / "records") == after
+    with h5py.File(art) as h:
+        assert json.loads(h.attrs["controllers_json"]) == ["normal", "h2"]
 
 
 # ----------------------------------------------------------------------------- executors
