@@ -75,7 +75,7 @@ TICK_RECORD: tuple[tuple[str, tuple[int, ...]], ...] = (
     ("wbc_delta_norm", ()),
 )
 """Layout of ``LayeredLoop.tick_record``: the 1 ms quantities, one vector per step."""
-TICK_RECORD_SIZE = 40
+TICK_RECORD_SIZE = sum(math.prod(shape) for _, shape in TICK_RECORD)  # 40
 
 
 class LayeredConfigError(ValueError):
