@@ -3,6 +3,14 @@
 from __future__ import annotations
 
 
+class UserError(Exception):
+    """Base of every error a user can cause or fix; its message names the cause and the fix.
+
+    The CLI prints the message as one line and exits with code 2. Subclass it (together with
+    a builtin such as ``ValueError`` where callers expect one) in the module that raises it.
+    """
+
+
 def user_errors() -> tuple[type[BaseException], ...]:
     """Every error class whose message names the cause and the fix."""
     from pydantic import ValidationError
@@ -26,6 +34,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from robustgait.validation.records import CampaignMismatch
 
     return (
+        UserError,
         SpecError,
         ValidationError,
         ArtifactError,
