@@ -1,11 +1,12 @@
-# robustgait: `make run` (the whole pipeline on the default gait) and `make test`.
+# robustgait: `make run` (the whole pipeline on the default gait), `make test` (everything)
+# and `make test-fast` (the edit loop: every test not marked slow).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 SPEC   ?= gaits/trot_0p5.toml
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench lint clean
+.PHONY: run test test-fast bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -19,6 +20,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check robustgait tests bench
 	$(VENV)/bin/pytest
+
+test-fast: $(STAMP)
+	$(VENV)/bin/ruff check robustgait tests bench
+	$(VENV)/bin/pytest -m "not slow"
 
 bench: $(STAMP)
 	$(PY) bench/run.py
