@@ -35,10 +35,10 @@ import mujoco
 import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.sim.layered import LayeredLoop, layered_config_from_spec
 from robustgait.sim.timing import COMPONENTS, bare_step_times_s
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene, run_a1_trial
+from robustgait.validation.a1_config import layered_config_from_spec, layered_loop_from_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
@@ -63,7 +63,7 @@ def record(spec, law, scenario, config, seconds: float):
     from robustgait.sim.disturbances import make_disturbance
 
     model = build_scene(scenario)
-    loop = LayeredLoop(spec, law, model, make_disturbance(scenario, None), config)
+    loop = layered_loop_from_spec(spec, law, model, make_disturbance(scenario, None), config)
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     states, ctrls, mpc_in, wbc_qp = [], [], [], []
     for _ in range(round(seconds / loop.h)):

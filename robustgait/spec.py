@@ -120,12 +120,14 @@ class MPC(_Frozen):
     friction_mu: float = Field(0.6, gt=0, description="friction coefficient of the linearized cone")
     f_max_N: float = Field(250.0, gt=0, description="upper bound on each normal force (N)")
     qp_solver: Literal["daqp", "piqp", "clarabel"] = Field("daqp", description="QP backend")
-    position_reference: Literal["absolute", "reanchored"] = Field(
+    position_reference: Literal["absolute", "reanchored", "touchdown"] = Field(
         "absolute",
         description="absolute: the paper's reference r_0 + (v t, 0) with Q on x, y; "
         "reanchored: the x, y reference is re-anchored to the current COM at every sample (the "
         "MPC tracks velocity; the closed loop is translation invariant and the robust law acts "
-        "on translation-invariant coordinates, robustgait.model.invariance)",
+        "on translation-invariant coordinates, robustgait.model.invariance); touchdown (A1 "
+        "only): the MPC keeps the absolute reference and the layered loop re-anchors it to the "
+        "measured COM at every touchdown (trap 18)",
     )
 
     @field_validator("Q_diag", "R_diag")
@@ -325,9 +327,15 @@ class Validate(_Frozen):
         "limit v_max_N; what a hand-made term does without any synthesis",
     )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
-    reanchor_xy: bool = Field(
-        False, description="A1: re-anchor the x, y reference to the measured COM (trap 18)"
-    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _removed_fields(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "reanchor_xy" in data:
+            raise ValueError(
+                "reanchor_xy was removed; set mpc.position_reference = 'touchdown' instead"
+            )
+        return data
 
 
 class WBC(_Frozen):

@@ -9,9 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from robustgait.model.a1_names import JOINT_NAMES, LEGS
 from robustgait.sim.a1 import (
-    JOINT_NAMES,
-    LEGS,
     A1Params,
     ModelConfigError,
     Payload,
@@ -72,7 +71,10 @@ def test_dimensions_and_names(model: mujoco.MjModel) -> None:
         for part in ("hip", "thigh", "calf"):
             assert model.body(f"{leg}_{part}").id > 0
         assert model.geom(f"{leg}_foot").size[0] == pytest.approx(0.02)
-        assert model.site(f"{leg}_foot").id >= 0
+        site, foot = model.site(f"{leg}_foot"), model.geom(f"{leg}_foot")
+        # the foot site sits at the foot sphere's centre, on the calf (facts §1)
+        assert site.bodyid[0] == foot.bodyid[0] == model.body(f"{leg}_calf").id
+        np.testing.assert_array_equal(site.pos, foot.pos)
     for i, name in enumerate(JOINT_NAMES):
         joint = model.joint(name)
         assert joint.dofadr[0] == 6 + i  # qvel order FR, FL, RR, RL x (hip, thigh, calf)

@@ -11,18 +11,16 @@ import pytest
 from pydantic import ValidationError
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.control.swing import swing_curve
+from robustgait.control.swing import swing_curve, swing_point
 from robustgait.plots.a1 import a1_plots
 from robustgait.sim.disturbances import make_disturbance
-from robustgait.sim.layered import LayeredConfig, LayeredConfigError, LayeredLoop, swing_point
+from robustgait.sim.layered import LayeredConfig, LayeredConfigError, LoopSettings
 from robustgait.sim.video import VideoError, ViewerError, check_video_writer, open_viewer
-from robustgait.spec import Scenario, SpecError
-from robustgait.validation.a1 import (
-    A1TrialError,
-    build_scene,
-    force_transmission,
-    run_a1_trial,
-)
+from robustgait.spec import Scenario, SpecError, load_spec
+from robustgait.validation.a1 import A1TrialError, build_scene, run_a1_trial
+from robustgait.validation.a1_config import layered_loop_from_spec, loop_settings_from_spec
+from robustgait.validation.metrics import force_transmission
+from tests.conftest import DEFAULT_SPEC
 
 SPEED_RTOL = 0.10  # brief: mean forward speed within 10 % of the command
 TROT_S = 3.0  # brief: a 3 s trot on flat ground
@@ -130,7 +128,9 @@ def test_push_survives_and_matches_force_log(spec, law) -> None:
 
 def test_disturbance_is_a_pure_force_at_the_com(spec, law) -> None:
     sc = Scenario(**PUSH)
-    loop = LayeredLoop(spec, law, build_scene(sc), lambda _t: np.array([3.0, -40.0, 7.0]))
+    loop = layered_loop_from_spec(
+        spec, law, build_scene(sc), lambda _t: np.array([3.0, -40.0, 7.0])
+    )
     loop.tick_begin()
     loop._disturb(0.0)
     m, d = loop.model, loop.data
@@ -192,7 +192,7 @@ def test_unknown_scenario_is_a_spec_error(spec) -> None:
 def test_bad_scenarios_are_refused(fields, word: str) -> None:
     with pytest.raises(ValidationError, match=word) as info:
         Scenario(**fields)
-    assert isinstance(info.value, ValueError)
+    assert info.value.error_count() == 1  # one readable error, for the one bad field
 
 
 def test_bad_trial_arguments(spec, law, tmp_path, monkeypatch) -> None:
@@ -259,8 +259,10 @@ def test_video_renders_frames_offscreen(spec, law, tmp_path, monkeypatch) -> Non
 
 
 def test_diagnostics_off_skips_the_probe_and_qacc(spec, law) -> None:
-    on = LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig())
-    off = LayeredLoop(
+    on = layered_loop_from_spec(
+        spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()
+    )
+    off = layered_loop_from_spec(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig(diagnostics=False)
     )
     for _ in range(200):
@@ -278,8 +280,56 @@ def test_measured_foot_forces_are_the_contact_sum(spec, law) -> None:
     """SRBMeasure.foot_forces (vectorized) against robustgait.sim.a1.foot_forces_world."""
     from robustgait.sim.a1 import foot_forces_world
 
-    loop = LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig())
+    loop = layered_loop_from_spec(
+        spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()
+    )
     for _ in range(300):
         loop.tick()
         np.testing.assert_allclose(loop.f_real, foot_forces_world(loop.model, loop.data), atol=1e-9)
     assert loop.f_real[:, 2].sum() > 50.0
+
+
+# ----------------------------------------------------------------------- re-anchoring switch
+REANCHOR_TICKS = 200  # past the second touchdown (MPC sample M / 2 = 30 at 187.5 ms)
+
+
+def test_removed_reanchor_xy_names_its_replacement() -> None:
+    with pytest.raises(SpecError) as info:
+        load_spec(DEFAULT_SPEC, overrides=["validate.reanchor_xy=true"])
+    msg = str(info.value)
+    assert "reanchor_xy was removed" in msg and "mpc.position_reference = 'touchdown'" in msg
+    assert "\n" not in msg and "extra" not in msg.lower()
+
+
+@pytest.mark.parametrize(
+    ("mode", "mpc_reanchored", "at_touchdown"),
+    [("absolute", False, False), ("reanchored", True, False), ("touchdown", False, True)],
+)
+def test_position_reference_is_the_one_reanchoring_switch(
+    law, mode, mpc_reanchored, at_touchdown
+) -> None:
+    """One switch: ``reanchored`` re-anchors the MPC (both plants), ``touchdown`` the A1 loop's
+    reference at every touchdown with the MPC absolute; ``absolute`` neither."""
+    spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={mode}"])
+    assert loop_settings_from_spec(spec) == LoopSettings(
+        reanchor_at_touchdown=at_touchdown, swing_apex_m=spec.wbc.swing_apex_m
+    )
+    loop = layered_loop_from_spec(
+        spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig(diagnostics=False)
+    )
+    assert loop.mpc.reanchored is mpc_reanchored
+    for _ in range(REANCHOR_TICKS):
+        loop.tick()
+    # sample k runs at the first 1 ms step at or after k dt
+    second_touchdown_s = loop.sched.half * loop.dt
+    if at_touchdown:
+        assert second_touchdown_s <= loop.t_ref_s < second_touchdown_s + loop.h
+    else:
+        assert loop.t_ref_s == 0.0
+    moved = not np.array_equal(loop.ref_xy, loop.ref0_xy)
+    assert moved is at_touchdown
+
+
+def test_loop_settings_refuse_a_bad_feedback() -> None:
+    with pytest.raises(LayeredConfigError, match="feedback"):
+        LoopSettings(feedback="somewhere")  # type: ignore[arg-type]

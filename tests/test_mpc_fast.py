@@ -22,10 +22,11 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, raibert_foothold_xy
 from robustgait.model.srb import NX, SRBParams
 from robustgait.sim.base_plan import srb_prediction_plan, srb_prediction_plan_numpy
-from robustgait.sim.layered import LayeredConfig, LayeredLoop
+from robustgait.sim.layered import LayeredConfig
 from robustgait.sim.measure import rpy_of_matrix
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene
+from robustgait.validation.a1_config import layered_loop_from_spec
 from tests.conftest import DEFAULT_SPEC
 
 # The compiled build sums the matrix products left to right where numpy's BLAS may group and
@@ -119,7 +120,9 @@ def test_raibert_on_floats_is_raibert(loop) -> None:
 def a1_loop(spec, orbit):
     """A layered loop on flat ground, about to start (standing up and first steps)."""
     law = RobustLaw.zero(orbit.Z, TrotSchedule.from_spec(spec).contact_table())
-    return LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig())
+    return layered_loop_from_spec(
+        spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()
+    )
 
 
 def test_sample_path_readers_and_plan_match_numpy(a1_loop) -> None:

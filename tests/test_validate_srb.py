@@ -11,10 +11,11 @@ from typer.testing import CliRunner
 
 from robustgait.cli import app
 from robustgait.control.robust_law import RobustLaw
-from robustgait.spec import GaitSpec
+from robustgait.spec import GaitSpec, load_spec
 from robustgait.validation.laws import load_laws
 from robustgait.validation.metrics import recovery_time_s, wilson_interval
 from robustgait.validation.srb import run_srb_trial
+from robustgait.validation.trial import PositionReferenceError
 from tests.conftest import DEFAULT_SPEC
 
 ATOL_ORBIT = 1e-8  # undisturbed run from the orbit: Newton residual 1e-14 grows at most ~1/rho
@@ -176,3 +177,13 @@ def test_robust_term_is_limited_in_size_not_direction(orbit, loop):
     np.testing.assert_allclose(vc / np.linalg.norm(vc), v / np.linalg.norm(v), rtol=1e-12)
     small = orbit.Z[3] + 1e-6
     np.testing.assert_array_equal(capped(3, small), free(3, small))
+
+
+def test_touchdown_reanchoring_is_refused_on_the_template(orbit, loop) -> None:
+    """``mpc.position_reference = "touchdown"`` is the A1 loop's mode: the template has no
+    touchdown re-anchoring, so it refuses the spec instead of running it as "absolute"."""
+    spec = load_spec(DEFAULT_SPEC, overrides=["mpc.position_reference=touchdown"])
+    law = RobustLaw.zero(orbit.Z, loop.sched.contact_table())
+    with pytest.raises(PositionReferenceError, match="A1 layered loop only") as info:
+        run_srb_trial(spec, spec.scenario("flat"), law, orbit.Z[0], loop=loop)
+    assert "'absolute' or 'reanchored'" in str(info.value)

@@ -21,8 +21,8 @@ from robustgait.control.wbc import (
     rpy_from_matrix,
 )
 from robustgait.control.wbc_kernels import rotation_error as rotation_error_kernel
+from robustgait.model.a1_names import LEGS
 from robustgait.sim.a1 import (
-    LEGS,
     A1Params,
     Payload,
     foot_forces_world,

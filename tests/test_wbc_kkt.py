@@ -30,8 +30,9 @@ from robustgait.control.wbc_kernels import KKT_OK, kkt_solve
 from robustgait.model.schedule import TrotSchedule
 from robustgait.sim.a1 import load_model
 from robustgait.sim.disturbances import RandomForce
-from robustgait.sim.layered import LayeredConfig, LayeredLoop
+from robustgait.sim.layered import LayeredConfig
 from robustgait.validation.a1 import build_scene
+from robustgait.validation.a1_config import layered_loop_from_spec
 
 DATA = Path(__file__).parent / "data"
 # Accepted points against daqp (its primal tolerance is 1e-6). Measured: <= 4e-12 with no
@@ -47,7 +48,7 @@ TOL = np.array([KKT_PRIMAL_TOL, KKT_DUAL_TOL, KKT_EQ_TOL])
 def _loop_qps(spec, seconds: float, force: RandomForce | None) -> list[tuple[np.ndarray, ...]]:
     Z = np.load(DATA / "loop_reference.npz")["Z"]
     law = RobustLaw.zero(Z, TrotSchedule.from_spec(spec).contact_table())
-    loop = LayeredLoop(
+    loop = layered_loop_from_spec(
         spec, law, build_scene(spec.scenario("flat")), force, LayeredConfig(diagnostics=False)
     )
     out = []

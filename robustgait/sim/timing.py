@@ -1,4 +1,4 @@
-"""Honest wall-time accounting of the full-order loop (issue 9), and the bare-step yardstick.
+"""Honest wall-time accounting of the full-order loop, and the bare-step yardstick.
 
 The machine is shared and its speed varies by tens of percent from minute to minute, so the
 figures that count are ratios to a bare ``mj_step`` on the same model and states, measured in
@@ -28,11 +28,22 @@ per-call samples of the two QPs for medians:
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-__all__ = ["COMPONENTS", "LoopTimer", "bare_step_times_s", "timing_attrs"]
+__all__ = [
+    "COMPONENTS",
+    "DEADLINE_S",
+    "LoopStats",
+    "LoopTimer",
+    "bare_step_times_s",
+    "deadline_misses",
+    "timing_attrs",
+]
+
+DEADLINE_S = 1e-3  # one WBC period: a tick whose control computation is longer misses it
 
 COMPONENTS: tuple[str, ...] = (
     "physics",
@@ -76,6 +87,33 @@ class LoopTimer:
 
     def totals(self) -> dict[str, float]:
         return dict(zip(COMPONENTS, self.total_s, strict=True))
+
+
+@dataclass
+class LoopStats:
+    """Counters, probe results and the wall-time accounting of a run of the layered loop."""
+
+    timer: LoopTimer = field(default_factory=LoopTimer)
+    projections: int = 0
+    probe_slopes: list[np.ndarray] = field(default_factory=list)  # (6,) per probe
+
+    @property
+    def mpc_times_s(self) -> list[float]:
+        """Per MPC call: the QP's build + solve (not the rest of the sample)."""
+        return self.timer.mpc_qp_s
+
+    @property
+    def wbc_times_s(self) -> list[float]:
+        return self.timer.wbc_s
+
+    @property
+    def tick_times_s(self) -> list[float]:
+        return self.timer.tick_s
+
+
+def deadline_misses(tick_times_s: list[float]) -> int:
+    """Ticks whose control computation (MPC if due, targets, WBC) exceeded 1 ms."""
+    return int(np.sum(np.asarray(tick_times_s) > DEADLINE_S))
 
 
 def _median_us(samples: list[float]) -> float:

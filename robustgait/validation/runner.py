@@ -181,8 +181,8 @@ def run_trial(task: TrialTask) -> TrialRecord:
         t, com = log.data["t"], log.data["x"][:, 0:3]
         simulated = float(log.attrs["duration_s"])
     else:
-        from robustgait.sim.layered import layered_config_from_spec
         from robustgait.validation.a1 import run_a1_trial
+        from robustgait.validation.a1_config import layered_config_from_spec
 
         # A campaign keeps outcomes only: the per-tick diagnostics (WBC q̈, no-slip residual,
         # transmission probe) change no control (tests/test_layered.py) and are off here.

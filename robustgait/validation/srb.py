@@ -27,7 +27,7 @@ from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.metrics import recovery_time_s
-from robustgait.validation.trial import Outcome, TrialLog
+from robustgait.validation.trial import Outcome, TrialLog, check_plant_reference
 
 ACTIVE_TOL_N = 1e-6  # a projection that moves a force by less than this is not "active"
 
@@ -66,7 +66,10 @@ def run_srb_trial(
 
     ``z0`` is the orbit's augmented state at k = 0 (``gait.h5`` ``z_aug[0]``), ``peak_N``
     overrides the scenario's push peak or random-force magnitude (sweeps, campaigns).
+    ``mpc.position_reference = "touchdown"`` is refused (the A1 loop's mode; the template has
+    no touchdown re-anchoring).
     """
+    check_plant_reference(spec, "srb")
     loop = loop or TemplateLoop(spec)
     mode = spec.validation.feedback
     dt, M = loop.sched.dt_s, loop.M

@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 
 from robustgait.artifacts import Group
+from robustgait.errors import UserError
+from robustgait.spec import GaitSpec
 
 
 @dataclass
@@ -45,3 +47,26 @@ class Outcome:
             "failure_time_s": self.failure_time_s,
             "failure_reason": self.failure_reason,
         }
+
+
+#: Where each value of ``mpc.position_reference`` applies.
+POSITION_REFERENCES: dict[str, tuple[str, ...]] = {
+    "absolute": ("srb", "a1"),
+    "reanchored": ("srb", "a1"),
+    "touchdown": ("a1",),
+}
+
+
+class PositionReferenceError(UserError, ValueError):
+    """``mpc.position_reference`` set to a mode the chosen plant does not have."""
+
+
+def check_plant_reference(spec: GaitSpec, plant: str) -> None:
+    """Refuse a ``mpc.position_reference`` that would do nothing on ``plant``."""
+    mode = spec.mpc.position_reference
+    if plant not in POSITION_REFERENCES[mode]:
+        raise PositionReferenceError(
+            f"mpc.position_reference = '{mode}' applies to the A1 layered loop only (the "
+            f"template has no touchdown re-anchoring); use 'absolute' or 'reanchored' with "
+            f"--plant {plant}"
+        )

@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.sim.layered import LayeredConfig, LayeredLoop
+from robustgait.sim.layered import LayeredConfig
 from robustgait.spec import GaitSpec, load_spec
 from robustgait.validation.a1 import build_scene
+from robustgait.validation.a1_config import layered_loop_from_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
@@ -47,7 +48,7 @@ def random_law(Z: np.ndarray, contact: np.ndarray, v_max_N: float) -> RobustLaw:
 
 def run(spec: GaitSpec, law: RobustLaw, config: LayeredConfig) -> tuple[np.ndarray, np.ndarray]:
     """qpos every EVERY ms (after each step) and f_des per MPC sample over SECONDS."""
-    loop = LayeredLoop(spec, law, build_scene(spec.scenario("flat")), config=config)
+    loop = layered_loop_from_spec(spec, law, build_scene(spec.scenario("flat")), config=config)
     qpos, f_des = [], []
     for i in range(round(SECONDS / loop.h)):
         loop.tick()

@@ -4,69 +4,52 @@ High level, every MPC sample (dt = 6.25 ms, 160 Hz): the SRB state is measured f
 (:mod:`robustgait.sim.measure`), the MPC of eq. (5) computes the ground-reaction forces, and
 the robust law of eq. (22) adds ``v = K Lambda_k^{-1}(z - z*_k)`` (``RobustLaw``; K = 0 is the
 normal MPC), either as a cost offset inside the MPC QP or added and projected on the friction
-cone (``spec.validation.feedback``). The result, f_des, is held for the next 6 or 7 WBC steps.
+cone (:attr:`LoopSettings.feedback`). The result, f_des, is held for the next 6 or 7 WBC steps.
 
 Low level, every 1 ms: the QP whole-body controller of eq. (33) tracks f_des, a base target
 and the swing-foot Bézier curves (:func:`robustgait.control.swing.swing_curve`) from the
 lift-off position to the Raibert foothold, re-planned from the current state every MPC sample.
 
-Phase locking (DESIGN trap 17): the contact schedule and the robust law are indexed by the MPC
-sample k (the gait clock), never by the 1 ms step, so contact switches land on MPC updates. The
-sample k is taken at the first 1 ms step at or after ``k dt``.
+Phase locking (trap 17 of docs/design.md): the contact schedule and the robust law are indexed
+by the MPC sample k (the gait clock), never by the 1 ms step, so contact switches land on MPC
+updates. The sample k is taken at the first 1 ms step at or after ``k dt``.
 
 Coordinates (same as :mod:`robustgait.sim.template`, so K and the orbit apply): the MPC state is
 ``x~ = (r - r_ref, rdot, alpha, omega_body)`` with r the whole-robot COM and
 ``r_ref = r_0 + (v t, 0)`` horizontal, moving at the commanded speed; with
-``spec.validation.reanchor_xy`` the reference is re-anchored at every touchdown so that the
-horizontal error equals the orbit's (trap 18). The augmented state of the robust law is
+``mpc.position_reference = "touchdown"`` (:attr:`LoopSettings.reanchor_at_touchdown`) the
+reference is re-anchored at every touchdown so that the horizontal error equals the orbit's
+(trap 18). The augmented state of the robust law is
 ``z = (x~, p_front, p_rear)`` with the measured stance-foot (x, y) relative to r_ref.
 
-Timing of MuJoCo calls (DESIGN trap 14): ``mj_step1`` (kinematics of the current state),
+Timing of MuJoCo calls (trap 14): ``mj_step1`` (kinematics of the current state),
 measurement, MPC, WBC, ``ctrl`` and ``xfrc_applied``, ``mj_step2``; contact forces are read
 after ``mj_step2``.
 """
+
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Literal
 
 import mujoco
 import numpy as np
 
 from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
-from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
 from robustgait.control.wbc_kernels import base_swing_targets
-from robustgait.model.schedule import TrotSchedule, raibert_foothold_xy
-from robustgait.model.srb import SRBParams
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
+from robustgait.sim.layered.config import LayeredConfig, LayeredConfigError, LoopSettings
+from robustgait.sim.layered.swing_legs import SwingLeg, replan_touchdowns, update_swing_legs
 from robustgait.sim.measure import SRBMeasure
-from robustgait.sim.timing import LoopTimer
-from robustgait.spec import GaitSpec
+from robustgait.sim.timing import LoopStats, LoopTimer
 
-__all__ = [
-    "BASE_TARGETS",
-    "BaseTarget",
-    "LayeredConfig",
-    "LayeredConfigError",
-    "LayeredLoop",
-    "LoopStats",
-    "deadline_misses",
-    "swing_point",
-    "wbc_params_from_spec",
-]
-
-BaseTarget = Literal["mpc_prediction", "orbit", "reference"]
-BASE_TARGETS: tuple[str, ...] = ("mpc_prediction", "orbit", "reference")
+__all__ = ["STEP_TIME_EPS_S", "TICK_RECORD", "TICK_RECORD_SIZE", "LayeredLoop"]
 
 STEP_TIME_EPS_S = 1e-9  # k dt is compared with i h in floating point; far below h = 1 ms
-DEADLINE_S = 1e-3  # one WBC period: a tick whose control computation is longer misses it
-CONTACT_FORCE_MIN_N = 5.0  # a foot carries load (measured contact) above this normal force
 TICK_RECORD: tuple[tuple[str, tuple[int, ...]], ...] = (
     ("f_real", (4, 3)),
     ("f_wbc", (4, 3)),
@@ -78,186 +61,49 @@ TICK_RECORD: tuple[tuple[str, tuple[int, ...]], ...] = (
 TICK_RECORD_SIZE = sum(math.prod(shape) for _, shape in TICK_RECORD)  # 40
 
 
-class LayeredConfigError(ValueError):
-    """A bad setting of the layered loop (the message names the field and the fix)."""
-
-
-@dataclass(frozen=True)
-class LayeredConfig:
-    """Design choices of the layered loop that are not in the paper (the same for every
-    controller of a comparison).
-
-    Attributes
-    ----------
-    base_target : {"mpc_prediction", "orbit", "reference"}
-        What the WBC's base outputs (COM position, trunk orientation; eq. 32) track.
-        ``mpc_prediction``: the MPC's own one-sample prediction from the measured state under
-        f_des (position, velocity and acceleration of eq. 26 integrated over the sample), so
-        the base task asks for the accelerations the MPC planned and does not fight it (trap
-        16). ``orbit``: the periodic orbit z*_k of the template, phase-locked. ``reference``:
-        the heuristic of the paper's text, (r_0 + v t, 0, z_0) and zero angles.
-    ground_height_m : float
-        Height the swing planner assumes for every touchdown (blind: the planner does not
-        see the blocks of the rough terrain).
-    touchdown_depth_m : float
-        The swing curve ends this far below the foot-on-ground height, so a foot arriving on
-        time presses into the ground instead of hovering.
-    diagnostics : bool
-        Per-tick diagnostics: the WBC's q̈ and no-slip residual, and the transmission probe.
-        On for single runs; off for campaigns (they cost ≈ 15 % of the loop).
-    transmission_probe_every : int
-        Every this many WBC steps, the WBC QP is re-solved with f_des perturbed along x, y and
-        z (trap 20) to measure how much of a change of f_des reaches the feet
-        (:meth:`LayeredLoop._probe`); 0 disables (as does ``diagnostics = False``).
-    transmission_probe_N : float
-        Size of that perturbation (N); small, so the active set of the QP stays the same.
-    law_start_s, law_ramp_s : float
-        The robust term is off before ``law_start_s`` and ramps linearly to its full value over
-        ``law_ramp_s``. The robot starts at rest, far from the orbit (speed 0 against 0.5 m/s,
-        footholds not the orbit's), where the linear gain of eq. (22) does not apply (trap 21);
-        by 1 s the normal MPC has brought it onto the gait. Pushes start at 5 s.
-    calf_on_block_fails : bool
-        Whether a calf touching a terrain block ends a trial (see
-        :meth:`robustgait.sim.measure.SRBMeasure.ground_touches`); by default such stumbles
-        are counted, and only a calf on the floor, or the trunk, a hip or a thigh on anything,
-        is a failure.
-    """
-
-    base_target: BaseTarget = "mpc_prediction"
-    ground_height_m: float = 0.0
-    touchdown_depth_m: float = 0.0
-    diagnostics: bool = True
-    transmission_probe_every: int = 100
-    transmission_probe_N: float = 1.0
-    calf_on_block_fails: bool = False
-    law_start_s: float = 1.0
-    law_ramp_s: float = 0.5
-
-    def __post_init__(self) -> None:
-        if self.base_target not in BASE_TARGETS:
-            raise LayeredConfigError(
-                f"base_target must be one of {', '.join(BASE_TARGETS)} (got {self.base_target!r})"
-            )
-        if not self.touchdown_depth_m >= 0:
-            raise LayeredConfigError(
-                f"touchdown_depth_m must be >= 0 (got {self.touchdown_depth_m}); e.g. 0.0"
-            )
-        if not (self.law_start_s >= 0 and self.law_ramp_s >= 0):
-            raise LayeredConfigError(
-                f"law_start_s and law_ramp_s must be >= 0 (got {self.law_start_s}, "
-                f"{self.law_ramp_s}); 0 applies the robust term from the start"
-            )
-        if self.transmission_probe_every < 0:
-            raise LayeredConfigError(
-                "transmission_probe_every must be >= 0 (got "
-                f"{self.transmission_probe_every}); 0 disables the probe"
-            )
-        if not self.transmission_probe_N > 0:
-            raise LayeredConfigError(
-                f"transmission_probe_N must be > 0 (got {self.transmission_probe_N}); e.g. 1.0"
-            )
-
-
-def layered_config_from_spec(spec: GaitSpec) -> LayeredConfig:
-    """The loop's design choices as the spec's ``[a1]`` table states them."""
-    a = spec.a1
-    return LayeredConfig(
-        base_target=a.base_target,
-        law_start_s=a.law_start_s,
-        law_ramp_s=a.law_ramp_s,
-        calf_on_block_fails=a.calf_on_block_fails,
-        diagnostics=a.diagnostics,
-    )
-
-
-@dataclass
-class LoopStats:
-    """Counters, probe results and the wall-time accounting of a run (:mod:`.timing`)."""
-
-    timer: LoopTimer = field(default_factory=LoopTimer)
-    projections: int = 0
-    probe_slopes: list[np.ndarray] = field(default_factory=list)  # (6,) per probe
-
-    @property
-    def mpc_times_s(self) -> list[float]:
-        """Per MPC call: the QP's build + solve (not the rest of the sample)."""
-        return self.timer.mpc_qp_s
-
-    @property
-    def wbc_times_s(self) -> list[float]:
-        return self.timer.wbc_s
-
-    @property
-    def tick_times_s(self) -> list[float]:
-        return self.timer.tick_s
-
-
-@dataclass
-class _SwingLeg:
-    """A swing in progress: lift-off position, gait-clock times, planned touchdown."""
-
-    p0: np.ndarray
-    t_lo_s: float
-    t_td_s: float
-    p1: np.ndarray
-    p0_l: list[float] = field(default_factory=list)  # p0 and p1 as floats (fast scalar math)
-    p1_l: list[float] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
-        self.p0_l, self.p1_l = self.p0.tolist(), self.p1.tolist()
-
-
-def wbc_params_from_spec(spec: GaitSpec) -> WBCParams:
-    """WBC weights of eq. (33) from ``spec.wbc``; friction and force bound from ``spec.mpc``
-    so both layers use the same cone."""
-    w = spec.wbc
-    return WBCParams(
-        gamma_tau=w.gamma_tau,
-        gamma_f=w.gamma_f,
-        gamma_delta=w.gamma_delta,
-        kp=w.kp,
-        kd=w.kd,
-        mu=spec.mpc.friction_mu,
-        f_max_N=spec.mpc.f_max_N,
-        base_output="com",
-    )
-
-
 class LayeredLoop:
     """MPC (+ robust law) at the gait clock, WBC at 1 kHz, on one MuJoCo scene.
 
     Parameters
     ----------
-    spec : GaitSpec
-        Gait, MPC, WBC and validation settings.
     law : RobustLaw
         The robust term of eq. (22); :meth:`RobustLaw.zero` gives the normal MPC.
     model : mujoco.MjModel
         A scene from :func:`robustgait.sim.a1.load_model` (1 ms time step).
+    mpc : ConvexMPC
+        The MPC of eq. (5); its ``params`` (SRB) and ``sched`` (gait clock) are the loop's.
+    wbc_params : WBCParams
+        Weights and gains of the whole-body controller, eq. (33).
+    settings : LoopSettings
+        The robust term's entry point, the reference anchoring, the swing apex, the WBC's
+        QP backend.
     disturbance : callable, optional
         ``force(t_s) -> (3,)`` N on the whole-robot COM, world axes.
     config : LayeredConfig, optional
         Design choices beyond the paper.
 
     The robot starts at rest in the standing keyframe, lowered until the lowest foot touches
-    the ground, and trots from t = 0 (MPC sample 0 is the touchdown of FR and RL).
+    the ground, and trots from t = 0 (MPC sample 0 is the touchdown of FR and RL). The trial
+    layer builds the records from a gait spec (``robustgait.validation.a1_config``).
     """
 
     def __init__(
         self,
-        spec: GaitSpec,
         law: RobustLaw,
         model: mujoco.MjModel,
+        mpc: ConvexMPC,
+        wbc_params: WBCParams,
+        settings: LoopSettings,
         disturbance: Disturbance | None = None,
         config: LayeredConfig | None = None,
     ) -> None:
-        self.spec = spec
         self.law = law
         self.model = model
+        self.settings = settings
         self.config = LayeredConfig() if config is None else config
         self.disturbance = NoForce() if disturbance is None else disturbance
-        self.params = SRBParams.from_spec(spec)
-        self.sched = TrotSchedule.from_spec(spec)
+        self.params = mpc.params
+        self.sched = mpc.sched
         if law.M != self.sched.M:
             raise LayeredConfigError(
                 f"the law's orbit has period {law.M} but gait.period_samples is {self.sched.M}; "
@@ -268,14 +114,14 @@ class LayeredLoop:
                 f"the law acts on a state of dimension {law.n}; expected 12 (x~) or 16 "
                 "(x~ and the two stance footholds)"
             )
-        self.mpc = ConvexMPC(self.params, self.sched, spec)
-        wparams = wbc_params_from_spec(spec)
-        self.wbc = WholeBodyController(model, wparams, backend=spec.wbc.qp_solver)
+        self.mpc = mpc
+        wparams, backend = wbc_params, settings.wbc_backend
+        self.wbc = WholeBodyController(model, wparams, backend=backend)
         self.wbc.diagnostics = self.config.diagnostics
         probing = self.config.diagnostics and self.config.transmission_probe_every > 0
         self.probe_every = self.config.transmission_probe_every if probing else 0
         self.probe = (
-            WholeBodyController(model, wparams, backend=spec.wbc.qp_solver) if probing else None
+            WholeBodyController(model, wparams, backend=backend) if probing else None
         )
         self.meas = SRBMeasure(model, blocks_fail=self.config.calf_on_block_fails)
         self.h = float(model.opt.timestep)
@@ -285,9 +131,9 @@ class LayeredLoop:
                 f"the simulation step {self.h} s is longer than the MPC sample {self.dt} s; "
                 "use the 1 ms model of robustgait.sim.a1"
             )
-        self.apex_m = spec.wbc.swing_apex_m
-        self.feedback = spec.validation.feedback
-        self.reanchor = spec.validation.reanchor_xy
+        self.apex_m = settings.swing_apex_m
+        self.feedback = settings.feedback
+        self.reanchor = settings.reanchor_at_touchdown
         self.stats = LoopStats()
 
         data = mujoco.MjData(model)
@@ -307,7 +153,7 @@ class LayeredLoop:
         self.step_index = 0
         self.k = 0  # next MPC sample to run
         self.contact = np.zeros(4, dtype=bool)
-        self.swing: dict[int, _SwingLeg] = {}
+        self.swing: dict[int, SwingLeg] = {}
         self.f_des = np.zeros((4, 3))
         self.v = np.zeros(12)
         self.x = np.zeros(12)
@@ -377,29 +223,14 @@ class LayeredLoop:
         # an inequality of the first input (8 cone rows, 6 bounds) is active (trap 7)
         self.mpc_active = sol.first_active
         # Swing legs: lift-off (stance -> swing) starts a curve from the current foot position.
-        t_lo = k * self.dt
-        T_sw = sched.half * self.dt
-        swing = self.swing
-        for leg, c in enumerate(contact.tolist()):
-            if c:
-                swing.pop(leg, None)
-            elif leg not in swing:
-                swing[leg] = _SwingLeg(feet[leg].copy(), t_lo, t_lo + T_sw, feet[leg].copy())
+        update_swing_legs(self.swing, contact, feet, k * self.dt, sched.half * self.dt)
         # Re-plan the touchdown point from the current state (Raibert, at the predicted COM).
         x0, x1, x2, v0, v1, _, _, _, psi = x[0:9].tolist()
         r0, r1 = ref.tolist()
         r0, r1 = x0 + r0, x1 + r1
         r_abs = np.array([r0, r1, x2])  # x[0:3] with r_ref added back
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
-        if swing:
-            c_psi, s_psi = math.cos(psi), math.sin(psi)
-            for leg, sw in swing.items():
-                lead = max(0.0, sw.t_td_s - t_s)
-                xy = raibert_foothold_xy(
-                    self.params, sched, leg, r0 + v0 * lead, r1 + v1 * lead, v0, v1, c_psi, s_psi
-                )
-                sw.p1_l = [xy[0], xy[1], p_z]
-                sw.p1 = np.array(sw.p1_l)
+        replan_touchdowns(self.swing, self.params, sched, t_s, (r0, r1), (v0, v1), psi, p_z)
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
         self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z
@@ -439,7 +270,7 @@ class LayeredLoop:
         once per plan (both change only in :meth:`_mpc_update`, which makes a new plan and
         advances ``k``: the pair (plan, k) keys the packing), and one compiled kernel
         evaluates the base quadratic and the swing curves (the arithmetic of
-        :func:`swing_point`) into its buffers.
+        :func:`~robustgait.control.swing.swing_point`) into its buffers.
         """
         key = tg.plan_key
         if key[0] is not plan or key[1] != self.k:
@@ -562,8 +393,3 @@ class LayeredLoop:
     def mpc_ran(self) -> bool:
         """Whether the last :meth:`tick` ran an MPC update (a new gait sample)."""
         return self._mpc_ran
-
-
-def deadline_misses(tick_times_s: list[float]) -> int:
-    """Ticks whose control computation (MPC if due, targets, WBC) exceeded 1 ms."""
-    return int(np.sum(np.asarray(tick_times_s) > DEADLINE_S))
