@@ -42,8 +42,8 @@ from robustgait.validation.a1_config import layered_config_from_spec, layered_lo
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
-TARGET_RATIO = 12.0  # issue 9: loop <= 12x a bare mj_step (>= 6x real time); target 7x
-TARGET_QP_US = 50.0  # issue 9: MPC QP build + solve and WBC build + solve medians
+TARGET_RATIO = 12.0  # loop <= 12x a bare mj_step (>= 6x real time); target 7x
+TARGET_QP_US = 50.0  # MPC QP build + solve and WBC build + solve medians
 
 
 def normal_law(spec, out_dir: Path | None) -> RobustLaw:

@@ -23,16 +23,16 @@ from robustgait.spec import load_spec
 
 # Facts §3/§9: MEN's total mass, measured with MuJoCo 4.0.1.
 FACTS_MASS_KG = 12.453
-RTOL_MASS = 5e-3  # brief: within 0.5 %
+RTOL_MASS = 5e-3  # acceptance: within 0.5 %
 # Facts §9: composite inertia about the COM, trunk frame, keyframe "home".
 FACTS_COMPOSITE_DIAG = np.array([0.14107, 0.36719, 0.39964])
 FACTS_COMPOSITE_IXZ = -0.009661
-RTOL_INERTIA = 0.05  # brief: within 5 %
+RTOL_INERTIA = 0.05  # acceptance: within 5 %
 # Facts §9: COM offset from the trunk origin at the keyframe.
 FACTS_COM_OFFSET_M = np.array([-0.011275, 0.001552, -0.019596])
 ATOL_COM_M = 1e-4  # the facts print 6 decimals; 0.1 mm leaves room for their rounding
 ATOL_GEOM_M = 1e-9  # kinematic constants are written with 10 significant digits
-FOOT_PENETRATION_M = 0.03  # DESIGN trap 13: the calf must clear the ground at 3 cm
+FOOT_PENETRATION_M = 0.03  # trap 13: the calf must clear the ground at 3 cm
 MUJOCO_DEFAULT_SOLIMP = np.array([0.9, 0.95, 0.001, 0.5, 2.0])
 MUJOCO_DEFAULT_SOLREF = np.array([0.02, 1.0])
 

@@ -22,10 +22,10 @@ from robustgait.validation.a1_config import layered_loop_from_spec, loop_setting
 from robustgait.validation.metrics import force_transmission
 from tests.conftest import DEFAULT_SPEC
 
-SPEED_RTOL = 0.10  # brief: mean forward speed within 10 % of the command
-TROT_S = 3.0  # brief: a 3 s trot on flat ground
-DETERMINISM_S = 1.0  # brief: same seed -> identical trajectory over ~1 s
-LOG_RATE_MIN_HZ = 100.0  # brief: series logged at >= 100 Hz
+SPEED_RTOL = 0.10  # acceptance: mean forward speed within 10 % of the command
+TROT_S = 3.0  # acceptance: a 3 s trot on flat ground
+DETERMINISM_S = 1.0  # acceptance: same seed -> identical trajectory over ~1 s
+LOG_RATE_MIN_HZ = 100.0  # acceptance: series logged at >= 100 Hz
 SWING_ATOL = 1e-9  # closed-form quintic vs the general Bézier evaluation (seen 2e-11)
 # Momentum balance m dv = (sum of foot forces + w) dt over a push, with the forces logged as
 # interval means: the residual comes from non-foot contact-free trunk dynamics being exact and

@@ -1,4 +1,4 @@
-"""Validation on the template (issue 3): the law, the cone, the orbit, campaigns, bad input."""
+"""Validation on the template: the law, the cone, the orbit, campaigns, bad input."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
 """Seeded rough terrain of randomly placed box blocks.
 
-The rough-terrain scene of the validation stage (DESIGN §2 "validate") is a flat floor with
-axis-aligned box blocks scattered over a strip in front of the robot. Everything is drawn from
-one ``numpy.random.Generator`` seeded by :attr:`BlockTerrain.seed`, so the same record always
-gives the same blocks (DESIGN convention "determinism").
+The rough-terrain scene of the validation stage (docs/design.md, the validate stage) is a flat
+floor with axis-aligned box blocks scattered over a strip in front of the robot. Everything is
+drawn from one ``numpy.random.Generator`` seeded by :attr:`BlockTerrain.seed`, so the same
+record always gives the same blocks (the determinism convention of docs/design.md).
 
 The module knows nothing about the robot; :mod:`robustgait.sim.a1` places the blocks in a scene.
 """
@@ -15,10 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robustgait.errors import UserError
+
 __all__ = ["BlockTerrain", "Blocks", "TerrainConfigError", "blocks_mjcf", "generate_blocks"]
 
 
-class TerrainConfigError(ValueError):
+class TerrainConfigError(UserError, ValueError):
     """A terrain record has a field outside its valid range (the message names field and fix)."""
 
 
