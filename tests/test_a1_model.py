@@ -9,9 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from robustgait.model.a1_names import JOINT_NAMES, LEGS
 from robustgait.sim.a1 import (
-    JOINT_NAMES,
-    LEGS,
     A1Params,
     ModelConfigError,
     Payload,
@@ -24,16 +23,16 @@ from robustgait.spec import load_spec
 
 # Facts §3/§9: MEN's total mass, measured with MuJoCo 4.0.1.
 FACTS_MASS_KG = 12.453
-RTOL_MASS = 5e-3  # brief: within 0.5 %
+RTOL_MASS = 5e-3  # acceptance: within 0.5 %
 # Facts §9: composite inertia about the COM, trunk frame, keyframe "home".
 FACTS_COMPOSITE_DIAG = np.array([0.14107, 0.36719, 0.39964])
 FACTS_COMPOSITE_IXZ = -0.009661
-RTOL_INERTIA = 0.05  # brief: within 5 %
+RTOL_INERTIA = 0.05  # acceptance: within 5 %
 # Facts §9: COM offset from the trunk origin at the keyframe.
 FACTS_COM_OFFSET_M = np.array([-0.011275, 0.001552, -0.019596])
 ATOL_COM_M = 1e-4  # the facts print 6 decimals; 0.1 mm leaves room for their rounding
 ATOL_GEOM_M = 1e-9  # kinematic constants are written with 10 significant digits
-FOOT_PENETRATION_M = 0.03  # DESIGN trap 13: the calf must clear the ground at 3 cm
+FOOT_PENETRATION_M = 0.03  # trap 13: the calf must clear the ground at 3 cm
 MUJOCO_DEFAULT_SOLIMP = np.array([0.9, 0.95, 0.001, 0.5, 2.0])
 MUJOCO_DEFAULT_SOLREF = np.array([0.02, 1.0])
 
@@ -72,7 +71,10 @@ def test_dimensions_and_names(model: mujoco.MjModel) -> None:
         for part in ("hip", "thigh", "calf"):
             assert model.body(f"{leg}_{part}").id > 0
         assert model.geom(f"{leg}_foot").size[0] == pytest.approx(0.02)
-        assert model.site(f"{leg}_foot").id >= 0
+        site, foot = model.site(f"{leg}_foot"), model.geom(f"{leg}_foot")
+        # the foot site sits at the foot sphere's centre, on the calf (facts §1)
+        assert site.bodyid[0] == foot.bodyid[0] == model.body(f"{leg}_calf").id
+        np.testing.assert_array_equal(site.pos, foot.pos)
     for i, name in enumerate(JOINT_NAMES):
         joint = model.joint(name)
         assert joint.dofadr[0] == 6 + i  # qvel order FR, FL, RR, RL x (hip, thigh, calf)
