@@ -12,11 +12,10 @@ from robustgait.analysis.floquet import (
     FloquetError,
     FloquetResult,
     floquet_transform,
-    h_norms,
     monodromy,
     rank_profile,
-    transform_io,
 )
+from robustgait.analysis.polytope import h_norms, transform_io
 
 RTOL_RECURSION = 1e-8  # issue requirement on recursion and periodicity residuals
 RTOL_ROOT = 1e-8  # issue requirement: ‖Ā^P − Φ_slow‖/‖Φ_slow‖

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robustgait.analysis.certify import periodic_spectral_radius
-from robustgait.analysis.jacobians import exact_linearization, product
+from robustgait.analysis.certify import periodic_product, periodic_spectral_radius
+from robustgait.analysis.jacobians import exact_linearization
 from robustgait.analysis.orbit import find_orbit
 from robustgait.artifacts import read_artifact
 from robustgait.model import invariance
@@ -107,8 +107,8 @@ def test_relative_orbit_and_exact_reduction(ra_orbit, ra_lin) -> None:
     S = invariance.selection(A.shape[1])
     assert np.abs(S @ A - A_r @ S).max() < REDUCTION_ATOL
     # the multipliers of the full state are the reduced ones and the two neutral translations
-    full = np.sort(np.abs(np.linalg.eigvals(product(A))))[::-1]
-    red = np.sort(np.abs(np.linalg.eigvals(product(A_r))))[::-1]
+    full = np.sort(np.abs(np.linalg.eigvals(periodic_product(A))))[::-1]
+    red = np.sort(np.abs(np.linalg.eigvals(periodic_product(A_r))))[::-1]
     assert np.allclose(full[:2], 1.0, atol=1e-9)
     assert np.allclose(full[2:6], red[:4], rtol=1e-6)
 

@@ -19,6 +19,7 @@ from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 from robustgait.analysis import certify as ce
 from robustgait.analysis import lmi
 from robustgait.analysis.lmi import LMIError, Vertex, synthesize
+from robustgait.analysis.lmi.blocks import block_hinf, blocks_h2, sym
 
 DT, MASS, INERTIA = 6.25e-3, 12.45, 0.3
 W_V = 1e-3 * np.eye(4)  # 1 mm of position error weighs as much as 1 N of feedback force
@@ -314,13 +315,13 @@ def test_vertex_bound_matches_an_sdp(norm: str) -> None:
         P = cp.Variable((m, m), symmetric=True)
         if norm == "h2":
             W = cp.Variable((nz + nu, nz + nu), symmetric=True)
-            M1, M2 = lmi._blocks_h2(A, B, E, C, D, X, L, P, W, reduced=True)
-            cons = [lmi._sym(M1) >> eps * np.eye(M1.shape[0]), lmi._sym(M2) >> eps * np.eye(2 * m)]
+            M1, M2 = blocks_h2(A, B, E, C, D, X, L, P, W, reduced=True)
+            cons = [sym(M1) >> eps * np.eye(M1.shape[0]), sym(M2) >> eps * np.eye(2 * m)]
             prob = cp.Problem(cp.Minimize(cp.trace(W) + eps), cons)
         else:
             mu = cp.Variable()
-            M = lmi._block_hinf(A, B, E, C, D, X, L, P, mu, reduced=True)
-            prob = cp.Problem(cp.Minimize(mu), [lmi._sym(M) >> eps * np.eye(M.shape[0])])
+            M = block_hinf(A, B, E, C, D, X, L, P, mu, reduced=True)
+            prob = cp.Problem(cp.Minimize(mu), [sym(M) >> eps * np.eye(M.shape[0])])
         try:
             prob.solve(solver="CLARABEL")
         except cp.SolverError:

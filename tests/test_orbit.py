@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robustgait.analysis.jacobians import foothold_lift, paper_linearization, product
+from robustgait.analysis.certify import periodic_product
+from robustgait.analysis.jacobians import foothold_lift, paper_linearization
 from robustgait.analysis.orbit import OrbitError, find_orbit, period_map
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
@@ -40,7 +41,7 @@ def test_exact_jacobians_compose_to_the_period_map(loop, orbit, exact_lin):
     Jacobian of the period map; and its spectral radius is the contraction seen in simulation."""
     x0 = orbit.Z[0, :NX]
     fd = _period_map_fd(loop, x0)
-    Jx = product(exact_lin.A_cl) @ foothold_lift(loop, x0)
+    Jx = periodic_product(exact_lin.A_cl) @ foothold_lift(loop, x0)
     assert np.linalg.norm(Jx - fd) / np.linalg.norm(fd) < RTOL_PERIOD_MAP
     rho = np.abs(np.linalg.eigvals(fd[:NX])).max()
     assert abs(orbit.observed_contraction - rho) / rho < RTOL_CONTRACTION
@@ -50,7 +51,7 @@ def test_paper_jacobians_miss_the_period_map(loop, orbit, exact_lin):
     """Traps 1-2: eq. (30) ignores foot vectors' and footholds' dependence on the state."""
     paper = paper_linearization(loop, orbit.Z)
     fd = _period_map_fd(loop, orbit.Z[0, :NX])[:NX]
-    err = np.linalg.norm(product(paper.A_cl) - fd) / np.linalg.norm(fd)
+    err = np.linalg.norm(periodic_product(paper.A_cl) - fd) / np.linalg.norm(fd)
     assert err > 1e-2
 
 

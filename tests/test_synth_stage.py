@@ -1,6 +1,7 @@
 """The synth stage's certificates (issue 7, DESIGN traps 24-25): one output z for mu, the
 vertices and every k; a single-vertex synthesis is written and its H2 mu is the Riccati
-optimum; sector vertices certify a scaled-down term."""
+optimum; the sector doubling is wired into the stage (its certificate itself is tested on a
+small synthetic polytope in tests/test_polytope.py)."""
 
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ import pytest
 from scipy.linalg import solve_discrete_are
 from typer.testing import CliRunner
 
+from robustgait.analysis.certify import vertex_norms_sq
+from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.artifacts import read_artifact
 from robustgait.cli import app
 from robustgait.spec import load_spec
-from robustgait.stages.synth import W_v_matrix, performance_output
 from tests.conftest import DEFAULT_SPEC
 
 #: H2 mu of the LMIs against the DARE optimum: the margin eps = 1e-5 of the scaled problem
@@ -56,10 +58,10 @@ def test_single_vertex_h2_mu_is_the_riccati_optimum(single_vertex) -> None:
     fl = read_artifact(out / "floquet.h5", "floquet", spec)
     syn = read_artifact(out / "synth.h5", "synth", spec)
     k = int(fl["vertices"][0])
-    C = performance_output(spec, fl["C_bar"], fl["Lambda"], fl["S"])[k]
+    C = performance_output(fl["C_bar"], fl["Lambda"], fl["S"], spec.synth.W_x)[k]
     A, B = fl["A_bar"], fl["B_bar"][k]
     Ew = fl["E_bar"][k] * np.asarray(spec.synth.w_scale_N)
-    Wv = W_v_matrix(spec)
+    Wv = input_weight(spec.synth.W_v)
     P = solve_discrete_are(A, B, C.T @ C, Wv.T @ Wv)
     assert syn.group("h2").attrs["mu"] == pytest.approx(np.trace(Ew.T @ P @ Ew), rel=DARE_RTOL)
 
@@ -79,11 +81,11 @@ def test_stagewise_norms_use_the_synthesized_output(single_vertex) -> None:
         )
 
 
+@pytest.mark.slow
 def test_sector_vertices_certify_the_scaled_term(pipeline, tmp_path) -> None:
-    """synth.sector_min doubles the vertices; the bound holds for K and for sector_min * K."""
-    from robustgait.analysis.certify import vertex_norms_sq
-    from robustgait.analysis.lmi import Vertex
-
+    """Wiring on the real gait: synth.sector_min doubles the stored vertices and the bound holds
+    for K and sector_min * K (slow: re-solves the gait's LMIs over 8 vertices; the certificate
+    is covered fast by tests/test_polytope.py::test_sector_certificate_covers_the_scaled_term)."""
     for s in ("gait", "linearize", "floquet"):
         shutil.copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     sets = ["synth.sector_min=0.5"]
@@ -92,11 +94,13 @@ def test_sector_vertices_certify_the_scaled_term(pipeline, tmp_path) -> None:
     spec = load_spec(DEFAULT_SPEC, sets)
     fl = read_artifact(tmp_path / "floquet.h5", "floquet", spec)
     syn = read_artifact(tmp_path / "synth.h5", "synth", spec)
-    C = performance_output(spec, fl["C_bar"], fl["Lambda"], fl["S"])
-    verts = [Vertex(fl["B_bar"][k], fl["E_bar"][k], C[k]) for k in fl["vertices"]]
+    C = performance_output(fl["C_bar"], fl["Lambda"], fl["S"], spec.synth.W_x)
+    verts = polytope_vertices(fl["B_bar"], fl["E_bar"], C, fl["vertices"])
     g = syn.group("h2")
     assert g.data["vertex_norm_sq"].size == 2 * len(verts)
     w = np.asarray(spec.synth.w_scale_N)
     for beta in (1.0, 0.5, 0.75):
-        vn = vertex_norms_sq("h2", fl["A_bar"], verts, beta * g.data["K"], W_v_matrix(spec), w)
+        vn = vertex_norms_sq(
+            "h2", fl["A_bar"], verts, beta * g.data["K"], input_weight(spec.synth.W_v), w
+        )
         assert np.all(vn < g.attrs["mu"]), beta

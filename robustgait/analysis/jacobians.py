@@ -145,11 +145,3 @@ def paper_linearization(loop: TemplateLoop, Z: np.ndarray) -> Linearization:
     C = np.zeros((M, 3, NX))
     C[:, :, 0:3] = np.eye(3)
     return Linearization(A, B, E, C, "paper")
-
-
-def product(A: np.ndarray) -> np.ndarray:
-    """A_{M-1} ... A_0."""
-    P = np.eye(A.shape[1])
-    for Ak in A:
-        P = Ak @ P
-    return P

@@ -20,8 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robustgait.analysis.jacobians import foothold_lift, product, step_jacobians
+from robustgait.analysis.certify import periodic_product
+from robustgait.analysis.jacobians import foothold_lift, step_jacobians
 from robustgait.control.mpc import MPCError, MPCSolution
+from robustgait.errors import UserError
 from robustgait.model.invariance import POSITION_ROWS
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
@@ -32,7 +34,7 @@ MIN_HEIGHT_FRACTION = 0.5
 MAX_POSITION_LAG_M = 0.5
 
 
-class OrbitError(RuntimeError):
+class OrbitError(UserError, RuntimeError):
     """No periodic orbit: the message says what diverged and what to change."""
 
 
@@ -92,7 +94,7 @@ def period_map(loop: TemplateLoop, x0: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def period_map_jacobian(loop: TemplateLoop, Z: np.ndarray, sols: list[MPCSolution]) -> np.ndarray:
     """Exact d z_M / d x~_0 (16 x 12) along one period."""
     A = np.stack([step_jacobians(loop, k, Z[k], sols[k].qp)[0] for k in range(loop.M)])
-    return product(A) @ foothold_lift(loop, Z[0, :NX])
+    return periodic_product(A) @ foothold_lift(loop, Z[0, :NX])
 
 
 def _free_rows(loop: TemplateLoop) -> np.ndarray:

@@ -18,14 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robustgait.analysis.floquet import (
-    FloquetError,
-    floquet_transform,
-    h_norms,
-    monodromy,
-    rank_profile,
-    transform_io,
-)
+from robustgait.analysis.floquet import FloquetError, floquet_transform, monodromy, rank_profile
+from robustgait.analysis.polytope import h_norms, transform_io
 from robustgait.artifacts import Artifact, Group
 from robustgait.model import invariance
 from robustgait.spec import GaitSpec

@@ -10,14 +10,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robustgait.analysis.jacobians import (
-    exact_linearization,
-    foothold_lift,
-    paper_linearization,
-    product,
-)
+from robustgait.analysis.certify import periodic_product, spectral_radius
+from robustgait.analysis.jacobians import exact_linearization, foothold_lift, paper_linearization
 from robustgait.analysis.orbit import period_map
 from robustgait.artifacts import Artifact, Group
+from robustgait.errors import UserError
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec
@@ -29,7 +26,7 @@ RTOL_PERIOD_MAP = 1e-5  # issue 2: product of step Jacobians vs central FD of th
 ORBIT_DRIFT_TOL = 1e-8  # re-simulated orbit must reproduce gait.h5 to this (m, m/s, rad)
 
 
-class LinearizeError(RuntimeError):
+class LinearizeError(UserError, RuntimeError):
     """The Jacobians do not describe the closed loop; the message names the fix."""
 
 
@@ -43,10 +40,6 @@ def period_map_fd(loop: TemplateLoop, x0: np.ndarray, h: float) -> np.ndarray:
         zm = period_map(loop, x0 - e)[0][-1]
         cols.append((zp - zm) / (2 * h))
     return np.stack(cols, axis=1)
-
-
-def spectral_radius(A: np.ndarray) -> float:
-    return float(np.abs(np.linalg.eigvals(A)).max())
 
 
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
@@ -66,9 +59,9 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     progress("central differences of the period map")
     fd = period_map_fd(loop, Z[0, :NX], spec.linearize.fd_step)
     lift = foothold_lift(loop, Z[0, :NX])
-    err_exact = float(np.linalg.norm(product(exact.A_cl) @ lift - fd) / np.linalg.norm(fd))
+    err_exact = float(np.linalg.norm(periodic_product(exact.A_cl) @ lift - fd) / np.linalg.norm(fd))
     fd_x = fd[:NX]
-    err_paper = float(np.linalg.norm(product(paper.A_cl) - fd_x) / np.linalg.norm(fd_x))
+    err_paper = float(np.linalg.norm(periodic_product(paper.A_cl) - fd_x) / np.linalg.norm(fd_x))
     chosen = exact if spec.linearize.method == "exact" else paper
     err_chosen = err_exact if chosen is exact else err_paper
     if chosen is exact and err_exact > RTOL_PERIOD_MAP:
@@ -96,8 +89,8 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         "period_map_fd_rel_err": err_chosen,
         "period_map_fd_rel_err_exact": err_exact,
         "period_map_fd_rel_err_paper": err_paper,
-        "rho_exact": spectral_radius(product(exact.A_cl)),
-        "rho_paper": spectral_radius(product(paper.A_cl)),
+        "rho_exact": spectral_radius(periodic_product(exact.A_cl)),
+        "rho_paper": spectral_radius(periodic_product(paper.A_cl)),
         "rho_fd_period_map": spectral_radius(fd_x),
         "observed_contraction": gait.attrs["observed_contraction"],
         "state_layout": "x~ (12) then p_front (2), p_rear (2) for exact; x~ (12) for paper",

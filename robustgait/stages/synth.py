@@ -29,10 +29,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robustgait.analysis.certify import certify
-from robustgait.analysis.jacobians import product
-from robustgait.analysis.lmi import SynthesisResult, Vertex, synthesize
+from robustgait.analysis.certify import certify, closed_loop_multipliers
+from robustgait.analysis.lmi import SynthesisResult, synthesize
+from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.artifacts import Artifact, Group
+from robustgait.errors import UserError
 from robustgait.model import invariance
 from robustgait.spec import GaitSpec
 
@@ -42,49 +43,8 @@ NORMS = ("h2", "hinf")
 SOLVERS = ("CLARABEL", "SCS")
 
 
-class SynthError(RuntimeError):
+class SynthError(UserError, RuntimeError):
     """An LMI solve that is not optimal, or a gain that fails its certificate."""
-
-
-def W_v_matrix(spec: GaitSpec) -> np.ndarray:
-    w = spec.synth.W_v
-    return np.diag(np.full(12, float(w)) if isinstance(w, int | float) else np.asarray(w))
-
-
-def performance_output(
-    spec: GaitSpec, C_bar: np.ndarray, Lambda: np.ndarray, S: np.ndarray
-) -> np.ndarray:
-    """C of the performance output in Floquet coordinates, the same for mu, the vertices and
-    every k (trap 24): the paper's C_bar_k = C_k Lambda_k (z = r; only the height survives in
-    the invariant coordinates), stacked with the rows W_x x~ = W_x L Lambda_k x_bar (spec
-    synth.W_x, L = :func:`invariance.state_rows`)."""
-    w = np.asarray(spec.synth.W_x, dtype=float)
-    rows = np.flatnonzero(w > 0)
-    L = invariance.state_rows(S)
-    blind = [int(r) for r in rows if not np.any(L[r])]
-    if blind:
-        raise SynthError(
-            f"synth.W_x weights state rows {blind} (absolute x, y position), which the "
-            "translation-invariant law does not see; set those entries of synth.W_x to 0"
-        )
-    if rows.size == 0:
-        return C_bar
-    P = C_bar.shape[0]
-    extra = np.stack([w[rows, None] * (L @ Lambda[k])[rows] for k in range(P)])
-    return np.concatenate([C_bar, extra], axis=1)
-
-
-def sector_vertices(vertices: list[Vertex], beta_min: float) -> list[Vertex]:
-    """The vertices, and with beta_min < 1 each again with beta_min * B_bar (v scaled down)."""
-    if beta_min >= 1.0:
-        return vertices
-    return vertices + [Vertex(beta_min * v.B_bar, v.E_bar, v.C_bar) for v in vertices]
-
-
-def closed_loop_product(A, B, K, Lambda_inv) -> np.ndarray:
-    """prod_k (A_k + B_k K Λinv_k), the periodic closed loop with the robust term."""
-    P = A.shape[0]
-    return product(np.stack([A[k] + B[k] @ K @ Lambda_inv[k] for k in range(P)]))
 
 
 def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress):
@@ -128,10 +88,10 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
-    C_perf = performance_output(spec, C_bar, fl["Lambda"], S)
+    C_perf = performance_output(C_bar, fl["Lambda"], S, spec.synth.W_x)
     beta = float(spec.synth.sector_min)
-    vertices = sector_vertices([Vertex(B_bar[k], E_bar[k], C_perf[k]) for k in vidx], beta)
-    W_v = W_v_matrix(spec)
+    vertices = polytope_vertices(B_bar, E_bar, C_perf, vidx, beta)
+    W_v = input_weight(spec.synth.W_v)
     w_scale = np.asarray(spec.synth.w_scale_N, dtype=float)
     root = Group()
     root.attrs = {
@@ -164,7 +124,6 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         )
         for msg in cert.warnings:
             progress(f"warning ({norm}): {msg}")
-        cl = np.linalg.eigvals(closed_loop_product(A, B, res.K, Lambda_inv))
         g = Group()
         g.data = {
             "K": res.K,
@@ -174,7 +133,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
             "w_scale": w_scale,
             "vertex_norm_sq": cert.vertex_norm_sq,
             "stagewise_norm_sq": cert.stagewise_norm_sq,
-            "closed_loop_multipliers": cl[np.argsort(-np.abs(cl))],
+            "closed_loop_multipliers": closed_loop_multipliers(A, B, res.K, Lambda_inv),
         }
         g.units = {"K": "N per Floquet-coordinate unit", "W_v": "m/N", "w_scale": "N"}
         g.attrs = {
