@@ -17,17 +17,17 @@ from robustgait.analysis.floquet import (
 )
 from robustgait.analysis.polytope import h_norms, transform_io
 
-RTOL_RECURSION = 1e-8  # issue requirement on recursion and periodicity residuals
-RTOL_ROOT = 1e-8  # issue requirement: ‖Ā^P − Φ_slow‖/‖Φ_slow‖
-MAX_COND = 1e3  # issue requirement on max_k cond(Λ_k)
-RTOL_SLOW_MULT = 1e-8  # issue requirement: slow multipliers relative accuracy
-ATOL_LOG10_FAST = 1e-6  # issue requirement: log10 |fast multipliers| absolute accuracy
+RTOL_RECURSION = 1e-8  # required of the recursion and periodicity residuals
+RTOL_ROOT = 1e-8  # required: ‖Ā^P − Φ_slow‖/‖Φ_slow‖
+MAX_COND = 1e3  # required of the max_k cond(Λ_k)
+RTOL_SLOW_MULT = 1e-8  # required: slow multipliers relative accuracy
+ATOL_LOG10_FAST = 1e-6  # required: log10 |fast multipliers| absolute accuracy
 RTOL_KNOWN = 1e-9  # well-conditioned synthetic data: Λ_k = T_k recovered to rounding × cond
 RTOL_EIG = 1e-9  # eigenvalues of Ā vs the known ones (simple, well separated)
 NAIVE_FAIL_IMAG = 1e-6  # a "real" root with a larger relative imaginary part is unusable
 NAIVE_FAIL_PERIODIC = 1e-2  # ‖Λ_M − I‖ of the naive recursion above this is a failure
 
-M = 60  # samples per gait period (DESIGN.md §2)
+M = 60  # samples per gait period (docs/design.md §1)
 
 
 # --------------------------------------------------------------------------- builders

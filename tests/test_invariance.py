@@ -1,4 +1,4 @@
-"""The translation symmetry of a re-anchored MPC and the invariant robust law (issue 7).
+"""The translation symmetry of a re-anchored MPC and the invariant robust law.
 
 Checks: the nonlinear closed loop is invariant (independently of the linearization), the
 reduction of the linearization is exact, the absolute-tracking loop is refused, and the
@@ -139,7 +139,7 @@ def test_invariant_law_certificate_is_the_applied_loop(ra_pipeline, ra_spec) -> 
 
 
 def test_masked_gain_is_caught(pipeline, spec) -> None:
-    """DESIGN trap 23: the paper's full-state gain with the COM position masked (absolute
+    """docs/design.md, trap 23: the paper's full-state gain with the COM position masked (absolute
     footholds kept) is a different, unstable loop; the applied-law certificate says so."""
     masked = spec.model_copy(
         update={"validate_": spec.validation.model_copy(update={"position_feedback": False})}

@@ -12,7 +12,7 @@ from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec
 
-RTOL_PERIOD_MAP = 1e-5  # issue 2: product of step Jacobians vs FD of the period map
+RTOL_PERIOD_MAP = 1e-5  # product of step Jacobians vs FD of the period map
 RTOL_CONTRACTION = 0.03  # observed tail ratio vs spectral radius (tail has ~6 decades)
 
 

@@ -1,4 +1,4 @@
-"""The synth stage's certificates (issue 7, DESIGN traps 24-25): one output z for mu, the
+"""The synth stage's certificates (docs/design.md, traps 24-25): one output z for mu, the
 vertices and every k; a single-vertex synthesis is written and its H2 mu is the Riccati
 optimum; the sector doubling is wired into the stage (its certificate itself is tested on a
 small synthetic polytope in tests/test_polytope.py)."""
@@ -20,7 +20,7 @@ from robustgait.spec import load_spec
 from tests.conftest import DEFAULT_SPEC
 
 #: H2 mu of the LMIs against the DARE optimum: the margin eps = 1e-5 of the scaled problem
-#: costs ~1e-5..1e-4 relative (tests/test_lmi.py MU_RTOL); the issue asks for 1e-3.
+#: costs ~1e-5..1e-4 relative (tests/test_lmi.py MU_RTOL); 1e-3 is required.
 DARE_RTOL = 1e-3
 #: A frozen-sample norm and the same sample's vertex norm are one computation on one system.
 SAME_NORM_RTOL = 1e-9

@@ -5,7 +5,7 @@ Two methods:
 ``exact``
     The Jacobian of the true nonlinear closed loop ``z_{k+1} = F_k(z_k, v_k, w_k)`` of
     :class:`~robustgait.sim.template.TemplateLoop`: RK4 plant, QP solve and the Raibert
-    foothold choice, in the state augmented with the stance footholds (n = 16, DESIGN.md
+    foothold choice, in the state augmented with the stance footholds (n = 16, docs/design.md,
     trap 1). Derivatives are taken by complex-step differentiation through the KKT system of
     the QP at its (empty, by Assumption 2) active set: exact to machine precision, no step size
     to tune, no interior-point tolerance in the way (trap 4).

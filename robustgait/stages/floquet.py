@@ -1,6 +1,6 @@
 """Stage ``floquet``: the discrete Floquet transform (Theorem 2) and the polytope (eq. 14-16).
 
-Reads ``linearize.h5``; writes ``floquet.h5`` (DESIGN.md §4). The transform works on the slow
+Reads ``linearize.h5``; writes ``floquet.h5`` (docs/design.md §6). The transform works on the slow
 invariant subspace (trap 3, 10): multipliers below ``floquet.fast_threshold`` per period are
 split off, so Ā is real and the Λ recursion is well conditioned.
 
@@ -27,9 +27,9 @@ from robustgait.spec import GaitSpec
 NAME = "floquet"
 UPSTREAM: tuple[str, ...] = ("linearize",)
 
-RECURSION_TOL = 1e-8  # issue 2: max_k ||Λinv_{k+1} A_k Λ_k − Ā|| / ||Ā||
-PERIODICITY_TOL = 1e-8  # issue 2: ||Λ_M − Λ_0||
-MAX_COND_LAMBDA = 1e3  # issue 2: conditioning of the change of coordinates
+RECURSION_TOL = 1e-8  # max_k ||Λinv_{k+1} A_k Λ_k − Ā|| / ||Ā||
+PERIODICITY_TOL = 1e-8  # ||Λ_M − Λ_0||
+MAX_COND_LAMBDA = 1e3  # conditioning of the change of coordinates
 
 
 def law_coordinates(spec: GaitSpec, lin: Artifact):

@@ -1,6 +1,6 @@
 """Stage ``gait``: the nominal MPC's periodic orbit (Assumptions 1-2).
 
-Reads the spec only; writes ``gait.h5`` (DESIGN.md §4).
+Reads the spec only; writes ``gait.h5`` (docs/design.md §6).
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from robustgait.spec import GaitSpec
 NAME = "linearize"
 UPSTREAM: tuple[str, ...] = ("gait",)
 
-RTOL_PERIOD_MAP = 1e-5  # issue 2: product of step Jacobians vs central FD of the period map
+RTOL_PERIOD_MAP = 1e-5  # product of step Jacobians vs central FD of the period map
 ORBIT_DRIFT_TOL = 1e-8  # re-simulated orbit must reproduce gait.h5 to this (m, m/s, rad)
 
 

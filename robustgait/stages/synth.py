@@ -1,7 +1,7 @@
 """Stage ``synth``: one H2 and one H-infinity gain from the LMIs of Theorem 3 (eq. 19-20),
 each certified a posteriori (vertex norms, every-k norms, periodic closed-loop stability).
 
-Reads ``floquet.h5`` and ``linearize.h5``; writes ``synth.h5`` (DESIGN.md §4). The LMIs carry
+Reads ``floquet.h5`` and ``linearize.h5``; writes ``synth.h5`` (docs/design.md §6). The LMIs carry
 the D-term penalty W_v on v (trap 5); W_v = 0 is the paper's exact formulation.
 
 Everything is computed in the coordinates the robust law acts on (``floquet.h5`` ``S``): the

@@ -5,7 +5,7 @@ from a discrete Lyapunov equation, the H-infinity norm from a frequency sweep of
 with local refinement, and stability of the periodic closed loop from the spectral radius of the
 monodromy ``prod_k (A_k + B_k K Lambda_inv_k)`` (eq. 22 applied to the periodic system (9)).
 
-Conventions (DESIGN §4, "Meaning of mu"): the closed loop of a vertex (or of a frozen sample k) is
+Conventions (docs/design.md §5.6): the closed loop of a vertex (or of a frozen sample k) is
 ``xbar+ = (Abar + Bbar K) xbar + Ebar diag(w_scale) w_hat``, ``z = [Cbar; W_v K] xbar``; all norms
 are returned *squared*, as in Theorem 3 (``||T||^2 < mu``).
 

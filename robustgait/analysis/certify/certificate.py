@@ -13,7 +13,7 @@ from robustgait.analysis.certify.periodic import periodic_spectral_radius
 
 @dataclass(frozen=True)
 class Certificate:
-    """A-posteriori certificate of one gain (DESIGN §2 "synth", §4 synth.h5).
+    """A-posteriori certificate of one gain (docs/design.md §1.1 "synth", §6.5 synth.h5).
 
     Attributes
     ----------
@@ -97,14 +97,15 @@ def certify(
     if unstable.size:
         msgs.append(
             f"{norm}: frozen closed loop Abar + Bbar_k K unstable at {unstable.size} of "
-            f"{sn.size} samples k={unstable.tolist()} (DESIGN trap 11)"
+            f"{sn.size} samples k={unstable.tolist()} (docs/design.md, trap 11)"
         )
     over = np.flatnonzero(np.isfinite(sn) & (sn >= mu))
     if over.size:
         kw = int(over[np.argmax(sn[over])])
         msgs.append(
             f"{norm}: stagewise norm^2 exceeds mu={mu:.6g} at {over.size} of {sn.size} samples "
-            f"(worst k={kw}: {sn[kw]:.6g}); the vertices do not cover every k (DESIGN trap 6)"
+            f"(worst k={kw}: {sn[kw]:.6g}); the vertices do not cover every k "
+            "(docs/design.md, trap 6)"
         )
     if not rho < 1.0:
         msgs.append(

@@ -212,7 +212,7 @@ def stagewise_norms_sq(
 ) -> np.ndarray:
     """Squared norm of the frozen closed loop ``(Abar + Bbar_k K, Ebar_k, Cbar_k)`` at every k.
 
-    DESIGN trap 6/11: four vertices need not cover every sample, so every k is checked.
+    docs/design.md, trap 6/11: four vertices need not cover every sample, so every k is checked.
 
     Parameters
     ----------

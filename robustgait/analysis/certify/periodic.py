@@ -127,11 +127,11 @@ def applied_periodic_spectral_radius(
     """Spectral radius of the periodic loop ``prod_k (A_k + B_k G_k)`` of a law as applied.
 
     ``G`` (M, nu, n) are the linear maps from the state error to the term that the law really
-    applies at each sample (masks included: DESIGN trap 23), in the coordinates of (9). When the
-    loop is translation invariant (``T`` given: the open loop has ``A_k T = T`` and the law
-    ``G_k T = 0``), the two neutral translation multipliers are quotiented out and the radius of
-    the remaining ones is returned; a law that does not annihilate ``T`` is certified on the
-    full state, translation included.
+    applies at each sample (masks included: docs/design.md, trap 23), in the coordinates of (9).
+    When the loop is translation invariant (``T`` given: the open loop has ``A_k T = T`` and the law
+    ``G_k T = 0``), the two neutral translation multipliers are quotiented out and the radius of the
+    remaining ones is returned; a law that does not annihilate ``T`` is certified on the full state,
+    translation included.
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)

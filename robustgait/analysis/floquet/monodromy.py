@@ -14,7 +14,7 @@ def monodromy(A: np.ndarray) -> np.ndarray:
     """Plain product ``Φ = A_{M-1} ⋯ A_1 A_0`` (right-hand side of eq. 13).
 
     For reference and plots only: on stiff data its small eigenvalues are rounding noise
-    (DESIGN.md §3, trap 3); use :func:`floquet_transform` for the multipliers.
+    (docs/design.md, trap 3); use :func:`floquet_transform` for the multipliers.
 
     Parameters
     ----------

@@ -5,15 +5,15 @@ The closed loop linearized along a gait is the periodic LTV system
 ``Λ_k`` and a constant ``Ā`` with ``Λ_{k+1} Ā = A_k Λ_k`` (eq. 12), hence ``Ā^M = Φ`` with the
 monodromy ``Φ = A_{M-1} ⋯ A_0`` (eq. 13).
 
-On real gait data this cannot be done literally (DESIGN.md §3, traps 3 and 10): the stiff MPC
-weights give multipliers of 1e-50 .. 1e-130 and the touchdown steps are rank deficient, so
-``Φ`` has exact zero multipliers, the plain product returns noise for the tiny ones, its
-``M``-th root is complex and the ``Λ`` recursion explodes.  This module therefore works on the
-*slow* invariant subspace only (DESIGN.md §4): the columns of ``Λ_k`` (``n × m``) span the slow
-invariant subspace at time ``k`` and ``Λinv_k`` (``m × n``) projects along the fast one.  Every
-step uses orthogonal transformations and products with ``A_k`` or ``A_kᵀ`` only; no ``A_k`` is
-ever inverted and no product of many ``A_k`` is formed (except in :func:`monodromy`, which is
-for reference and plots); the only product formed is the ``m × m`` slow monodromy.
+On real gait data this cannot be done literally (docs/design.md, traps 3 and 10): the stiff MPC
+weights give multipliers of 1e-50 .. 1e-130 and the touchdown steps are rank deficient, so ``Φ`` has
+exact zero multipliers, the plain product returns noise for the tiny ones, its ``M``-th root is
+complex and the ``Λ`` recursion explodes.  This module therefore works on the *slow* invariant
+subspace only (docs/design.md §5.2): the columns of ``Λ_k`` (``n × m``) span the slow invariant
+subspace at time ``k`` and ``Λinv_k`` (``m × n``) projects along the fast one.  Every step uses
+orthogonal transformations and products with ``A_k`` or ``A_kᵀ`` only; no ``A_k`` is ever inverted
+and no product of many ``A_k`` is formed (except in :func:`monodromy`, which is for reference and
+plots); the only product formed is the ``m × m`` slow monodromy.
 
 Algorithm (what :func:`floquet_transform` does)
 -----------------------------------------------
@@ -28,7 +28,7 @@ Algorithm (what :func:`floquet_transform` does)
 2. *Exact zeros.*  A column whose diagonal ``R_k[i, i]`` is ``≤ rank_tol · ‖A_k‖₂`` at some
    step is annihilated there: its multiplier is exactly zero (``0``, ``log10 = -inf``).
    Limitation: if such directions decay *more slowly* between the annihilating steps than
-   some genuine fast mode (e.g. footholds held constant between touchdowns, DESIGN.md §3
+   some genuine fast mode (e.g. footholds held constant between touchdowns, docs/design.md,
    trap 10), the rounding they leave behind (≈ eps per annihilation, amplified by their gain
    over the period) sets a floor below which fast multipliers are not determined by the data
    to any backward-stable method.  Blocks containing such zeros are then reported
@@ -189,7 +189,7 @@ def floquet_transform(
     preserving slow/fast split described in the module docstring: periodic orthogonal
     iterations with ``A_k`` and ``A_kᵀ`` only, no inverse of any ``A_k``, no long products.
     Works with exact zero multipliers (rank-deficient steps, where Assumption 3 fails for the
-    full state, DESIGN.md §3 trap 10) and multipliers down to 1e-300 and below.
+    full state, docs/design.md, trap 10) and multipliers down to 1e-300 and below.
 
     Parameters
     ----------

@@ -39,7 +39,7 @@ class SynthesisResult:
         Gain ``K = L X^{-1}`` in physical units (scaling undone); NaN if no solution was returned.
     mu : float
         Certified bound on ``||T||^2`` (norm squared, Theorem 3) over the whole polytope, in
-        physical units (DESIGN §4); ``inf`` if no solution was returned.
+        physical units (docs/design.md §6.5); ``inf`` if no solution was returned.
     status : str
         ``'optimal'`` or the solver's word (``'optimal_inaccurate'``, ``'infeasible'``, ...).
     solve_time_s : float

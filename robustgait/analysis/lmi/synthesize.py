@@ -10,7 +10,7 @@ of the polytope (with the parameter-dependent Lyapunov matrix (21)).
 
 Numerics
 --------
-*Scaling* (DESIGN trap 5). The data are in physical units and badly scaled, and in Floquet
+*Scaling* (docs/design.md, trap 5). The data are in physical units and badly scaled, and in Floquet
 coordinates the states are mixed by ``Lambda_k`` (condition numbers up to 1e3). The LMIs are solved
 for a rescaled system ``x = T x_s``, ``v = S_u v_s``, ``w_hat = sigma_w w_s``, ``z = sigma_z z_s``
 (see :func:`choose_scaling`): ``T`` is a diagonal unit scaling followed by symmetric whitening of
@@ -73,7 +73,7 @@ EPS_DEFAULT = 1e-5
 #: deviation is 1 and a unit input moves the state as much as a unit disturbance, so a gain of
 #: 100 answers a typical deviation with a hundred disturbances' worth of input: a deadbeat-like
 #: gain. Measured (planar 6-state / SRB-like 12-state test systems, forces in N): 700 / 2900 with
-#: W_v = 0, 0.6..2 / 26..95 with W_v = 1e-3 I; the unscaled prototype of DESIGN trap 5 had
+#: W_v = 0, 0.6..2 / 26..95 with W_v = 1e-3 I; the unscaled prototype of docs/design.md, trap 5 had
 #: ||K|| ~ 1e8 in physical units.
 CHEAP_CONTROL_GAIN = 1e2
 #: The vertex certificates (explicit ``P_l``, ``W_l`` for the solver's ``X, L``) use the margin
@@ -175,7 +175,7 @@ def _unstabilizable_vertices(A: np.ndarray, B: np.ndarray) -> list[int]:
 
 
 def _warn_cheap_control(norm: str, status: str, k_norm: float) -> None:
-    """Warn about DESIGN trap 5 when a W_v = 0 synthesis shows its symptoms.
+    """Warn about docs/design.md, trap 5 when a W_v = 0 synthesis shows its symptoms.
 
     The symptoms are a huge gain (``k_norm > CHEAP_CONTROL_GAIN`` in step-1 units of
     :func:`choose_scaling`) or a solver that did not converge cleanly (an inaccurate status or a
@@ -191,8 +191,8 @@ def _warn_cheap_control(norm: str, status: str, k_norm: float) -> None:
             f"(threshold {CHEAP_CONTROL_GAIN:g}), solver status {status!r}. Without a penalty "
             "on v the LMIs (19)/(20) are a cheap-control problem: the optimum is a deadbeat-like "
             "gain that cancels disturbances with very large inputs, and unscaled it drives X "
-            "towards singularity and the solver to 'inaccurate' (DESIGN trap 5). Use a nonzero "
-            "W_v (z = [C xbar; W_v v]).",
+            "towards singularity and the solver to 'inaccurate' (docs/design.md, trap 5). Use a "
+            "nonzero W_v (z = [C xbar; W_v v]).",
             UserWarning,
             stacklevel=3,
         )
