@@ -1,4 +1,4 @@
-"""The translation symmetry of a re-anchored MPC and the invariant robust law (issue 7).
+"""The translation symmetry of a re-anchored MPC and the invariant robust law.
 
 Checks: the nonlinear closed loop is invariant (independently of the linearization), the
 reduction of the linearization is exact, the absolute-tracking loop is refused, and the
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robustgait.analysis.certify import periodic_spectral_radius
-from robustgait.analysis.jacobians import exact_linearization, product
+from robustgait.analysis.certify import periodic_product, periodic_spectral_radius
+from robustgait.analysis.jacobians import exact_linearization
 from robustgait.analysis.orbit import find_orbit
 from robustgait.artifacts import read_artifact
 from robustgait.model import invariance
@@ -107,8 +107,8 @@ def test_relative_orbit_and_exact_reduction(ra_orbit, ra_lin) -> None:
     S = invariance.selection(A.shape[1])
     assert np.abs(S @ A - A_r @ S).max() < REDUCTION_ATOL
     # the multipliers of the full state are the reduced ones and the two neutral translations
-    full = np.sort(np.abs(np.linalg.eigvals(product(A))))[::-1]
-    red = np.sort(np.abs(np.linalg.eigvals(product(A_r))))[::-1]
+    full = np.sort(np.abs(np.linalg.eigvals(periodic_product(A))))[::-1]
+    red = np.sort(np.abs(np.linalg.eigvals(periodic_product(A_r))))[::-1]
     assert np.allclose(full[:2], 1.0, atol=1e-9)
     assert np.allclose(full[2:6], red[:4], rtol=1e-6)
 
@@ -139,7 +139,7 @@ def test_invariant_law_certificate_is_the_applied_loop(ra_pipeline, ra_spec) -> 
 
 
 def test_masked_gain_is_caught(pipeline, spec) -> None:
-    """DESIGN trap 23: the paper's full-state gain with the COM position masked (absolute
+    """docs/design.md, trap 23: the paper's full-state gain with the COM position masked (absolute
     footholds kept) is a different, unstable loop; the applied-law certificate says so."""
     masked = spec.model_copy(
         update={"validate_": spec.validation.model_copy(update={"position_feedback": False})}
