@@ -1,4 +1,5 @@
-"""The only h5py code: atomic artifact writes, checked reads, and inspection (DESIGN.md §4).
+"""The only h5py code: atomic artifact writes, checked reads, and inspection
+(``docs/design.md`` § Artifacts).
 
 Every artifact carries root attributes ``schema``, ``schema_version``, ``robustgait_version``,
 ``created_utc``, ``spec_json`` (the whole resolved spec), ``spec_sha256`` (its hash),
@@ -14,7 +15,6 @@ import datetime as _dt
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,8 @@ import h5py
 import numpy as np
 
 from robustgait import __version__
+from robustgait.errors import UserError
+from robustgait.files import write_atomic
 from robustgait.spec import GaitSpec, canonical_json, spec_sha256
 
 SCHEMA_VERSIONS: dict[str, int] = {
@@ -34,7 +36,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
 }
 
 
-class ArtifactError(RuntimeError):
+class ArtifactError(UserError, RuntimeError):
     """A missing, unreadable or stale artifact; the message names the command to re-run."""
 
 
@@ -92,9 +94,8 @@ def write_artifact(
     root: Group,
     inputs: list[Path] | None = None,
 ) -> Path:
-    """Write atomically: a temporary file in the same folder, then rename over ``path``."""
+    """Write atomically (:func:`robustgait.files.write_atomic`): all of it or nothing."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     inputs_json = json.dumps(
         [
             {
@@ -107,11 +108,7 @@ def write_artifact(
         sort_keys=True,
         separators=(",", ":"),
     )
-    for stale in path.parent.glob(f".{path.name}.*.tmp"):  # left by a killed earlier write
-        stale.unlink(missing_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    def fill(tmp: Path) -> None:
         with h5py.File(tmp, "w") as h:
             h.attrs["schema"] = f"robustgait/{stage}"
             h.attrs["schema_version"] = SCHEMA_VERSIONS[stage]
@@ -122,10 +119,8 @@ def write_artifact(
             h.attrs["stage_spec_sha256"] = spec_sha256(spec, stage)
             h.attrs["inputs_json"] = inputs_json
             _write_group(h, root)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    write_atomic(path, fill)
     return path
 
 

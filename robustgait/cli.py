@@ -36,17 +36,25 @@ QPOpt = Annotated[
 SpecArg = Annotated[Path, typer.Argument(help="gait spec (TOML), e.g. gaits/trot_0p5.toml")]
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from pydantic import ValidationError
+
+    from robustgait.errors import UserError
+
+    return (UserError, ValidationError)
+
+
 def _fail(msg: str) -> None:
     err.print(f"error: {msg}", soft_wrap=True)
     raise typer.Exit(2)
 
 
 def _load(spec_path: Path, sets: list[str] | None, extra: list[str]):
-    from robustgait.spec import SpecError, load_spec
+    from robustgait.spec import load_spec
 
     try:
         return load_spec(spec_path, list(sets or []) + extra)
-    except SpecError as exc:
+    except _user_errors() as exc:
         _fail(str(exc))
 
 
@@ -55,14 +63,13 @@ def _progress(msg: str) -> None:
 
 
 def _stage(stage: str, spec_path: Path, sets, out_dir, extra: list[str]) -> None:
-    from robustgait.errors import user_errors
     from robustgait.pipeline import default_out_dir, run_stage
 
     spec = _load(spec_path, sets, extra)
     folder = out_dir or default_out_dir(spec)
     try:
         path = run_stage(stage, spec, folder, str(spec_path), _progress)
-    except user_errors() as exc:
+    except _user_errors() as exc:
         _fail(str(exc))
     out.print(f"wrote {path}")
 
@@ -118,14 +125,13 @@ def run(
     force: Annotated[bool, typer.Option("--force", help="redo every stage")] = False,
 ):
     """Run every stage that is missing or stale, in order."""
-    from robustgait.errors import user_errors
     from robustgait.pipeline import default_out_dir, run_pipeline
 
     s = _load(spec, set_, _extra(qp_solver, method))
     folder = out_dir or default_out_dir(s)
     try:
         report = run_pipeline(s, folder, force, str(spec), _progress)
-    except user_errors() as exc:
+    except _user_errors() as exc:
         _fail(str(exc))
     for stage, status, secs in report:
         out.print(f"{stage:10s} {status:8s} {secs:6.1f} s")
@@ -178,7 +184,6 @@ def validate(
     out_dir: OutOpt = None,
 ):
     """Closed-loop validation: the robust law (eq. 22) against the normal MPC."""
-    from robustgait.errors import user_errors
     from robustgait.pipeline import default_out_dir
     from robustgait.plots.validation import validation_plots
     from robustgait.stages.validate import CampaignOptions, run_validate
@@ -202,7 +207,7 @@ def validate(
 
         try:
             check_video_writer(video)
-        except user_errors() as exc:
+        except _user_errors() as exc:
             _fail(str(exc))
     opts = CampaignOptions(
         workers=workers,
@@ -231,7 +236,7 @@ def validate(
                 on_trial=tracker,
                 campaign=opts,
             )
-    except user_errors() as exc:
+    except _user_errors() as exc:
         _fail(str(exc))
     for png in validation_plots(path, root):
         _progress(f"wrote {png}")
@@ -291,11 +296,11 @@ def inspect(
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
 ):
     """Print an artifact's provenance, attributes and datasets."""
-    from robustgait.artifacts import ArtifactError, describe
+    from robustgait.artifacts import describe
 
     try:
         info = describe(file)
-    except ArtifactError as exc:
+    except _user_errors() as exc:
         _fail(str(exc))
     if as_json:
         sys.stdout.write(json.dumps(info, indent=2, sort_keys=True, default=str) + "\n")

@@ -18,10 +18,12 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from robustgait.errors import UserError
+
 LEG_NAMES = ("FR", "FL", "RR", "RL")
 
 
-class SpecError(ValueError):
+class SpecError(UserError, ValueError):
     """A gait spec that cannot be used; the message is one line naming the field and the fix."""
 
 

@@ -81,6 +81,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from robustgait.errors import UserError
+
 __all__ = [
     "FloquetError",
     "FloquetResult",
@@ -113,7 +115,7 @@ _IMAG_TOL = 1e-10
 _SEED = 20240611
 
 
-class FloquetError(ValueError):
+class FloquetError(UserError, ValueError):
     """The Floquet transform cannot be computed; the message names the cause and the fix."""
 
 

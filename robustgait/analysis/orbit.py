@@ -22,6 +22,7 @@ import numpy as np
 
 from robustgait.analysis.jacobians import foothold_lift, product, step_jacobians
 from robustgait.control.mpc import MPCError, MPCSolution
+from robustgait.errors import UserError
 from robustgait.model.invariance import POSITION_ROWS
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
@@ -32,7 +33,7 @@ MIN_HEIGHT_FRACTION = 0.5
 MAX_POSITION_LAG_M = 0.5
 
 
-class OrbitError(RuntimeError):
+class OrbitError(UserError, RuntimeError):
     """No periodic orbit: the message says what diverged and what to change."""
 
 

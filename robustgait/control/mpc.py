@@ -32,6 +32,7 @@ import numpy as np
 
 from robustgait.control import mpc_kernels
 from robustgait.control.qp import ACTIVE_TOL, Backend, QPResult, QPSolver
+from robustgait.errors import UserError
 from robustgait.model.invariance import reanchor
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
 from robustgait.model.srb import NX, A_op, SRBParams, d_op, rotation_z
@@ -40,7 +41,7 @@ from robustgait.spec import GaitSpec
 N_PER_STEP = 6  # two stance legs x 3 force components
 
 
-class MPCError(RuntimeError):
+class MPCError(UserError, RuntimeError):
     """The MPC QP failed; the message names the sample, the solver status and a remedy."""
 
 

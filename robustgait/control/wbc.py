@@ -53,6 +53,7 @@ from robustgait.control.wbc_kernels import (
     solution_parts,
     warm_up,
 )
+from robustgait.errors import UserError
 from robustgait.model.a1_names import JOINT_NAMES, LEGS
 
 __all__ = [
@@ -78,7 +79,7 @@ N_JOINTS = 12
 N_LEGS = 4
 
 
-class WBCConfigError(ValueError):
+class WBCConfigError(UserError, ValueError):
     """Bad WBC parameter, target or model (the message names the field and the fix)."""
 
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+from robustgait.files import write_atomic  # noqa: E402
 
 __all__ = ["COLORS", "controller_color", "plt", "save"]
 
@@ -22,10 +23,10 @@ def controller_color(name: str) -> str:
 
 
 def save(fig, path: Path) -> Path:
-    """Write the figure to a temporary file beside ``path``, then rename it."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    """Write the figure as PNG atomically (:func:`robustgait.files.write_atomic`)."""
+    try:
+        return write_atomic(
+            Path(path), lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+        )
+    finally:
+        plt.close(fig)

@@ -35,6 +35,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robustgait.errors import UserError
 from robustgait.model.a1_names import JOINT_NAMES, LEGS, ModelNameError, check_a1_names
 from robustgait.sim.terrain import BlockTerrain, blocks_mjcf, generate_blocks
 
@@ -58,7 +59,7 @@ _LEG_SIGN_Y = {"FR": -1.0, "FL": 1.0, "RR": -1.0, "RL": 1.0}
 _LEG_SIGN_X = {"FR": 1.0, "FL": 1.0, "RR": -1.0, "RL": -1.0}
 
 
-class ModelConfigError(ValueError):
+class ModelConfigError(UserError, ValueError):
     """A model or payload record has a bad field (the message names the field and the fix)."""
 
 

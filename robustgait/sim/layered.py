@@ -41,6 +41,7 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.control.swing import swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
 from robustgait.control.wbc_kernels import base_swing_targets
+from robustgait.errors import UserError
 from robustgait.model.schedule import TrotSchedule, raibert_foothold_xy
 from robustgait.model.srb import SRBParams
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
@@ -78,7 +79,7 @@ TICK_RECORD: tuple[tuple[str, tuple[int, ...]], ...] = (
 TICK_RECORD_SIZE = sum(math.prod(shape) for _, shape in TICK_RECORD)  # 40
 
 
-class LayeredConfigError(ValueError):
+class LayeredConfigError(UserError, ValueError):
     """A bad setting of the layered loop (the message names the field and the fix)."""
 
 

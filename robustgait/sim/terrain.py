@@ -15,10 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robustgait.errors import UserError
+
 __all__ = ["BlockTerrain", "Blocks", "TerrainConfigError", "blocks_mjcf", "generate_blocks"]
 
 
-class TerrainConfigError(ValueError):
+class TerrainConfigError(UserError, ValueError):
     """A terrain record has a field outside its valid range (the message names field and fix)."""
 
 

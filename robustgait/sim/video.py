@@ -24,6 +24,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robustgait.errors import UserError
+
 __all__ = [
     "VideoError",
     "VideoRecorder",
@@ -41,11 +43,11 @@ CAMERA_ELEVATION_DEG = -20.0
 VIEWER_SYNC_S = 1.0 / 60.0  # viewer refresh period in simulated time
 
 
-class VideoError(ValueError):
+class VideoError(UserError, ValueError):
     """A video that cannot be written (the message names the fix)."""
 
 
-class ViewerError(ValueError):
+class ViewerError(UserError, ValueError):
     """The interactive viewer cannot open (the message names the fix)."""
 
 

@@ -18,6 +18,7 @@ from robustgait.analysis.jacobians import (
 )
 from robustgait.analysis.orbit import period_map
 from robustgait.artifacts import Artifact, Group
+from robustgait.errors import UserError
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec
@@ -29,7 +30,7 @@ RTOL_PERIOD_MAP = 1e-5  # issue 2: product of step Jacobians vs central FD of th
 ORBIT_DRIFT_TOL = 1e-8  # re-simulated orbit must reproduce gait.h5 to this (m, m/s, rad)
 
 
-class LinearizeError(RuntimeError):
+class LinearizeError(UserError, RuntimeError):
     """The Jacobians do not describe the closed loop; the message names the fix."""
 
 

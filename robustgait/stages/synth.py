@@ -33,6 +33,7 @@ from robustgait.analysis.certify import certify
 from robustgait.analysis.jacobians import product
 from robustgait.analysis.lmi import SynthesisResult, Vertex, synthesize
 from robustgait.artifacts import Artifact, Group
+from robustgait.errors import UserError
 from robustgait.model import invariance
 from robustgait.spec import GaitSpec
 
@@ -42,7 +43,7 @@ NORMS = ("h2", "hinf")
 SOLVERS = ("CLARABEL", "SCS")
 
 
-class SynthError(RuntimeError):
+class SynthError(UserError, RuntimeError):
     """An LMI solve that is not optimal, or a gain that fails its certificate."""
 
 

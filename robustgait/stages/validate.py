@@ -29,6 +29,8 @@ import numpy as np
 
 from robustgait.artifacts import Group, write_artifact
 from robustgait.control.robust_law import RobustLaw
+from robustgait.errors import UserError
+from robustgait.files import write_text_atomic
 from robustgait.spec import GaitSpec, SpecError
 from robustgait.validation.campaign import (
     CALIBRATION_BAND,
@@ -40,7 +42,7 @@ from robustgait.validation.campaign import (
 )
 from robustgait.validation.executors import make_executor
 from robustgait.validation.laws import load_laws, upstream_paths
-from robustgait.validation.records import RecordStore, write_atomic
+from robustgait.validation.records import RecordStore
 from robustgait.validation.report import campaign_group, summary_lines
 from robustgait.validation.runner import magnitude_field
 
@@ -50,7 +52,7 @@ REWRITE_EVERY_S = 2.0  # a running campaign rewrites its artifact at most this o
 CALIBRATION_SEED_OFFSET = 1_000_000  # calibration seeds, disjoint from the campaign's
 
 
-class ValidateError(RuntimeError):
+class ValidateError(UserError, RuntimeError):
     """A validation request that cannot run; the message names the fix."""
 
 
@@ -266,7 +268,7 @@ def _trials(spec, out_dir, plant, scenario_name, laws, z0, inputs, n, seed, prog
                 on_eval=lambda m, k, nn: progress(f"  {fld} = {m:g}: normal {k}/{nn}"),
                 on_record=lambda rec, recs: on_trial("calibration", rec, recs, c.calibrate_trials),
             )
-            write_atomic(cal_path, calibration.to_json())
+            write_text_atomic(cal_path, calibration.to_json())
             progress(
                 f"  calibrated {fld} = {calibration.magnitude:g} (normal success "
                 f"{calibration.rate:.0%}{'' if calibration.in_band else ', outside the band'})"

@@ -34,6 +34,7 @@ import numpy as np
 
 from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
+from robustgait.errors import UserError
 from robustgait.sim.a1 import LEGS, Payload, load_scene
 from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.layered import (
@@ -56,7 +57,7 @@ __all__ = ["A1TrialError", "build_scene", "force_transmission", "run_a1_trial"]
 PROGRESS_EVERY_S = 0.5  # progress callback period in simulated time
 
 
-class A1TrialError(ValueError):
+class A1TrialError(UserError, ValueError):
     """A trial request that cannot run (the message names the argument and the fix)."""
 
 

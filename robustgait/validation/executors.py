@@ -24,6 +24,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
+from robustgait.errors import UserError
+
 __all__ = ["DaskExecutor", "Executor", "ExecutorError", "ProcessExecutor", "make_executor"]
 
 MAX_POOL_RESTARTS = 3  # a pool broken more often than this is a bug, not bad luck
@@ -31,7 +33,7 @@ DASK_RETRIES = 2  # extra attempts per task after a worker loss or a task error
 SCHEDULER_TIMEOUT_S = 5.0  # waiting for --scheduler to answer
 
 
-class ExecutorError(RuntimeError):
+class ExecutorError(UserError, RuntimeError):
     """An executor that cannot be started (the message names the option and the fix)."""
 
 

@@ -5,11 +5,12 @@ Layout of a campaign folder (``validate/<plant>-<scenario>-trials[-calibrated]/`
     campaign.json            what the records belong to (the campaign key, below)
     records/<controller>-s<seed>.json   one TrialRecord each
 
-A record is written to a temporary file in ``records/``, flushed and fsync'ed, then renamed
-into place (and the folder fsync'ed): a record file either exists whole or not at all, so a
-``kill -9`` at any moment loses at most the trials still running and never leaves a partial
-record. Resuming is automatic: rerunning the same command loads the records present and runs
-only the missing (controller, seed) pairs, so no finished trial is repeated.
+A record is written by the package's one atomic writer (:func:`robustgait.files.write_atomic`:
+a temporary file in ``records/``, fsync'ed, renamed into place, the folder fsync'ed): a
+record file either exists whole or not at all, so a ``kill -9`` at any moment loses at most
+the trials still running and never leaves a partial record. Resuming is automatic: rerunning
+the same command loads the records present and runs only the missing (controller, seed)
+pairs, so no finished trial is repeated.
 
 The campaign key (hash of the resolved spec without the other scenarios, plant, scenario,
 magnitude, model file hash) is written once; a folder whose key differs is refused rather
@@ -21,36 +22,18 @@ or resumed on another executor.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
+from robustgait.errors import UserError
+from robustgait.files import write_text_atomic
 from robustgait.validation.runner import TrialRecord
 
 __all__ = ["CampaignMismatch", "RecordStore"]
 
 
-class CampaignMismatch(RuntimeError):
+class CampaignMismatch(UserError, RuntimeError):
     """A campaign folder holds records of another campaign (the message names the fix)."""
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a fsync'ed temporary file and a rename."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
 
 
 class RecordStore:
@@ -71,7 +54,7 @@ class RecordStore:
                 )
         else:
             self.records_dir.mkdir(parents=True, exist_ok=True)
-            write_atomic(manifest, json.dumps(key, sort_keys=True, indent=1))
+            write_text_atomic(manifest, json.dumps(key, sort_keys=True, indent=1))
         self.records_dir.mkdir(parents=True, exist_ok=True)
 
     def path_of(self, controller: str, seed: int) -> Path:
@@ -90,5 +73,5 @@ class RecordStore:
         path = self.path_of(rec.controller, rec.seed)
         if path.exists():
             return False
-        write_atomic(path, rec.to_json())
+        write_text_atomic(path, rec.to_json())
         return True
