@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robustgait.analysis.certify import periodic_spectral_radius
+from robustgait.analysis.certify import applied_spectral_radius, periodic_spectral_radius
 from robustgait.analysis.jacobians import exact_linearization, product
 from robustgait.analysis.orbit import find_orbit
 from robustgait.artifacts import read_artifact
@@ -18,7 +18,7 @@ from robustgait.model import invariance
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import load_spec
-from robustgait.validation.laws import applied_spectral_radius, load_laws
+from robustgait.validation.laws import load_laws
 from tests.conftest import DEFAULT_SPEC
 
 REANCHORED = ["mpc.position_reference=reanchored"]

@@ -130,10 +130,6 @@ class DaskExecutor:
                 ) from None
         self.workers = max(1, len(self._client.scheduler_info().get("workers", {})))
 
-    @property
-    def client(self):
-        return self._client
-
     def map_unordered(self, fn, tasks, key):
         from distributed import as_completed
 

@@ -13,10 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from robustgait.analysis.certify import applied_periodic_spectral_radius
 from robustgait.artifacts import Artifact, read_artifact
 from robustgait.control.robust_law import RobustLaw
-from robustgait.model.invariance import generators
 from robustgait.spec import GaitSpec
 
 CONTROLLERS = ("normal", "h2", "hinf", "damper")
@@ -79,24 +77,3 @@ def load_laws(
             v_max_N=spec.validation.v_max_N,
         )
     return laws, arts
-
-
-def applied_gains(law: RobustLaw) -> np.ndarray:
-    """G_k (M, 12, n): the linear map from z - z*_k to the term the law applies at sample k,
-    read off the law itself (masks and stance legs included, the size limit excluded: it is
-    the law's linear region). Certifying this, not the synthesized K, certifies the law as
-    applied (DESIGN trap 23)."""
-    M, n = law.M, law.n
-    G = np.zeros((M, 12, n))
-    eye = np.eye(n)
-    for k in range(M):
-        stance = np.repeat(law.contact[k], 3)[:, None]
-        G[k] = stance * np.stack([law.raw(k, law.Z_star[k] + eye[j]) for j in range(n)], axis=1)
-    return G
-
-
-def applied_spectral_radius(law: RobustLaw, A: np.ndarray, B: np.ndarray, invariant: bool) -> float:
-    """rho of prod_k (A_k + B_k G_k) for the law as applied (A, B from ``linearize.h5``); for a
-    translation-invariant loop the two neutral translation multipliers are quotiented out."""
-    T = generators(law.n) if invariant else None
-    return applied_periodic_spectral_radius(A, B, applied_gains(law), T)
