@@ -1,0 +1,94 @@
+"""Reading a spec (TOML + ``--set`` overrides) and its canonical JSON and hashes."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from robustgait.spec.base import SpecError
+from robustgait.spec.gait_spec import GaitSpec
+
+
+def _format_error(err: ValidationError, source: str) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"]) or "spec"
+    if e["type"] == "extra_forbidden":
+        return f"{source}: unknown field '{loc}'; remove it or check its spelling"
+    if e["type"] == "missing":
+        return f"{source}: missing field '{loc}'; add it"
+    msg = e["msg"].removeprefix("Value error, ")
+    return f"{source}: field '{loc}': {msg}"
+
+
+def _parse_value(text: str) -> Any:
+    """Parse the right-hand side of ``--set key=value`` as a TOML value (bare strings allowed)."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``dotted.key=value`` overrides to a raw spec dictionary (copy)."""
+    out = json.loads(json.dumps(data))
+    for item in overrides:
+        if "=" not in item:
+            raise SpecError(f"--set '{item}': expected dotted.key=value, e.g. gait.speed_mps=0.3")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise SpecError(f"--set '{item}': '{p}' is not a table")
+        node[parts[-1]] = _parse_value(value.strip())
+    return out
+
+
+def load_spec(path: str | Path, overrides: list[str] | None = None) -> GaitSpec:
+    """Read a TOML gait spec, apply overrides and validate; raise :class:`SpecError`."""
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(f"{p}: no such gait spec; pass a TOML file such as gaits/trot_0p5.toml")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SpecError(f"{p}: not valid TOML ({exc}); fix the syntax") from None
+    data = apply_overrides(data, overrides or [])
+    try:
+        return GaitSpec.model_validate(data)
+    except ValidationError as err:
+        raise SpecError(_format_error(err, str(p))) from None
+
+
+# The spec sections each stage reads, itself and upstream: an artifact records the hash of
+# these only, so changing e.g. synth.W_v makes synth.h5 stale but not gait.h5, and adding a
+# scenario makes nothing stale.
+_GAIT_SECTIONS = ("name", "robot", "gait", "mpc", "plant", "orbit")
+STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
+    "gait": _GAIT_SECTIONS,
+    "linearize": (*_GAIT_SECTIONS, "linearize"),
+    "floquet": (*_GAIT_SECTIONS, "linearize", "floquet"),
+    "synth": (*_GAIT_SECTIONS, "linearize", "floquet", "synth"),
+}
+
+
+def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:
+    """The resolved spec as canonical JSON: sorted keys, no whitespace.
+
+    With ``stage``, only the sections that stage depends on (:data:`STAGE_SECTIONS`; all of
+    them for stages not listed, such as validate).
+    """
+    data = spec.model_dump(mode="json", by_alias=True)
+    if stage in STAGE_SECTIONS:
+        data = {k: v for k, v in data.items() if k in STAGE_SECTIONS[stage]}
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
+def spec_sha256(spec: GaitSpec, stage: str | None = None) -> str:
+    return hashlib.sha256(canonical_json(spec, stage).encode()).hexdigest()

@@ -1,0 +1,90 @@
+"""The spec sections of the closed loop: failure criteria, how the robust law is applied, the
+whole-body controller and the full-order loop."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from robustgait.spec.base import _Frozen
+
+
+class Failure(_Frozen):
+    """When a validation trial counts as failed (same for every controller)."""
+
+    max_tilt_rad: float = Field(0.6, gt=0, description="roll or pitch beyond this fails")
+    com_height_min_m: float = Field(0.12, gt=0, description="COM below this fails (m)")
+    com_height_max_m: float = Field(0.40, gt=0, description="COM above this fails (m)")
+    max_leg_reach_m: float = Field(
+        0.40, gt=0, description="stance foot farther than this from its hip fails (m)"
+    )
+
+
+class Validate(_Frozen):
+    """How the robust law of eq. (22) is applied in closed loop."""
+
+    feedback: Literal["qp_offset", "project"] = Field(
+        "qp_offset",
+        description="qp_offset: K Lambda^-1 dx enters the MPC QP as a linear cost offset on the "
+        "first input (constraints kept by the QP); project: added after the QP, then projected "
+        "on the friction cone and force bounds",
+    )
+    position_feedback: bool = Field(
+        True, description="include the COM position error in dx (False: position-free, trap 21)"
+    )
+    v_max_N: float = Field(
+        20.0,
+        gt=0,
+        description="scale the robust term down (direction kept) so no force component "
+        "exceeds this (N); far from the orbit the linear gain does harm (trap 21); a huge "
+        "value such as 1e9 removes the limit",
+    )
+    damper_Ns_per_m: float = Field(
+        200.0,
+        ge=0,
+        description="gain of the 'damper' baseline: a horizontal force -damper * (rdot - "
+        "rdot*_k) on the COM (N per m/s), split over the stance legs, with the same size "
+        "limit v_max_N; what a hand-made term does without any synthesis",
+    )
+    recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
+    reanchor_xy: bool = Field(
+        False, description="A1: re-anchor the x, y reference to the measured COM (trap 18)"
+    )
+
+
+class WBC(_Frozen):
+    """Whole-body controller of eq. (31)-(33) (full-order plant only; trap 20)."""
+
+    gamma_tau: float = Field(1.0, gt=0, description="gamma_1, torque weight")
+    gamma_f: float = Field(1e4, gt=0, description="gamma_2, force-tracking weight")
+    gamma_delta: float = Field(1e6, gt=0, description="gamma_3, output-defect weight")
+    kp: float = Field(400.0, ge=0, description="K_P of the output dynamics (1/s^2)")
+    kd: float = Field(40.0, ge=0, description="K_D of the output dynamics (1/s)")
+    swing_apex_m: float = Field(0.08, gt=0, description="swing-foot apex height (m)")
+    qp_solver: Literal["daqp", "piqp"] = Field("daqp", description="WBC QP backend")
+
+
+class A1Loop(_Frozen):
+    """Design choices of the full-order layered loop (not in the paper; the same for every
+    controller of a comparison, trap 18). See :class:`robustgait.sim.layered.LayeredConfig`."""
+
+    base_target: Literal["mpc_prediction", "orbit", "reference"] = Field(
+        "mpc_prediction",
+        description="what the WBC's base task tracks: the MPC's one-sample prediction, the "
+        "template orbit, or the paper's heuristic (r0 + v t, 0, z0)",
+    )
+    law_start_s: float = Field(1.0, ge=0, description="robust term off before this time (s)")
+    law_ramp_s: float = Field(0.5, ge=0, description="then ramped in over this time (s)")
+    calf_on_block_fails: bool = Field(
+        False, description="a calf resting on a terrain block ends the trial"
+    )
+    diagnostics: bool = Field(
+        True, description="per-tick WBC diagnostics and the transmission probe (off: campaigns)"
+    )
+    orbit: Literal["template", "measured"] = Field(
+        "template",
+        description="x*_k of eq. (22) on the A1: the template orbit, or the A1's own limit "
+        "cycle under the normal MPC (measured once per validation)",
+    )
+    orbit_settle_s: float = Field(8.0, gt=0, description="normal-MPC run to measure x*_k (s)")
