@@ -30,7 +30,7 @@ def _exception_classes() -> dict[str, type[BaseException]]:
 
 def test_every_exception_is_a_user_error_or_listed_internal() -> None:
     classes = _exception_classes()
-    assert "robustgait.spec.SpecError" in classes  # the walk reaches the modules
+    assert "robustgait.spec.base.SpecError" in classes  # the walk reaches the modules
     wrong = [
         name
         for name, cls in classes.items()
