@@ -48,7 +48,7 @@ TARGET_QP_US = 50.0  # issue 9: MPC QP build + solve and WBC build + solve media
 
 def normal_law(spec, out_dir: Path | None) -> RobustLaw:
     if out_dir is not None:
-        from robustgait.validation.laws import load_laws
+        from robustgait.pipeline import load_laws
 
         return load_laws(spec, out_dir, ("normal",))[0]["normal"]
     from robustgait.analysis.orbit import find_orbit

@@ -24,10 +24,11 @@ FIG6_RUNS, FIG6_S = 900, 30.0
 
 
 def bench_campaign(seeds: int = 2, duration_s: float = 6.0, workers: int | None = None) -> dict:
+    from robustgait.pipeline import load_laws
     from robustgait.spec import load_spec
     from robustgait.validation.campaign import Plan, run_campaign
     from robustgait.validation.executors import ProcessExecutor
-    from robustgait.validation.laws import CONTROLLERS, load_laws
+    from robustgait.validation.laws import CONTROLLERS
     from robustgait.validation.records import RecordStore
 
     spec = load_spec(SPEC, [f"scenarios.random_force.duration_s={duration_s}"])

@@ -156,7 +156,9 @@ def validate(
         int | None,
         typer.Option("--trials", help="paired seeded trials per controller (a campaign)"),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="first seed of a campaign")] = 0,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="first seed of a campaign (default 0)")
+    ] = None,
     workers: Annotated[
         int | None, typer.Option("--workers", help="campaign processes (default: all cores)")
     ] = None,
@@ -171,8 +173,9 @@ def validate(
         typer.Option("--calibrate", help="bisect the magnitude to 20-60 % normal-MPC success"),
     ] = False,
     calibrate_trials: Annotated[
-        int, typer.Option("--calibrate-trials", help="seeds per calibration magnitude")
-    ] = 10,
+        int | None,
+        typer.Option("--calibrate-trials", help="seeds per calibration magnitude (default 10)"),
+    ] = None,
     model: Annotated[
         Path | None, typer.Option("--model", help="another A1 MJCF with our names (a1)")
     ] = None,
@@ -184,62 +187,39 @@ def validate(
     out_dir: OutOpt = None,
 ):
     """Closed-loop validation: the robust law (eq. 22) against the normal MPC."""
-    from robustgait.pipeline import default_out_dir
-    from robustgait.plots.validation import validation_plots
-    from robustgait.stages.validate import CampaignOptions, run_validate
+    from robustgait.pipeline import default_out_dir, run_validate
     from robustgait.validation.laws import CONTROLLERS
+    from robustgait.validation.request import make_request
 
     s = _load(spec, set_, [])
     folder = out_dir or default_out_dir(s)
-    if plant not in ("srb", "a1"):
-        _fail(f"--plant {plant}: choose srb (template) or a1 (full-order MuJoCo)")
     names = (
-        tuple(CONTROLLERS)
+        CONTROLLERS
         if controller == "all"
         else tuple(dict.fromkeys(n.strip() for n in controller.split(",")))
     )
-    if not names or any(n not in CONTROLLERS for n in names):
-        _fail(f"--controller {controller}: choose {', '.join(CONTROLLERS)} or all")
-    if workers is not None and workers < 1:
-        _fail(f"--workers {workers}: need at least one worker")
-    if video is not None:
-        from robustgait.sim.video import check_video_writer
-
-        try:
-            check_video_writer(video)
-        except _user_errors() as exc:
-            _fail(str(exc))
-    opts = CampaignOptions(
-        workers=workers,
-        scheduler=scheduler,
-        cluster=cluster,
-        calibrate=calibrate,
-        calibrate_trials=calibrate_trials,
-        model_path=None if model is None else str(model),
-    )
     try:
+        if sweep not in (None, "peak"):
+            _fail(f"--sweep {sweep}: the only sweep is 'peak'")
+        if sweep and trials is not None:
+            _fail("--sweep and --trials exclude each other: pick one")
+        request = make_request(
+            plant=plant, mode="sweep" if sweep else ("trials" if trials is not None else None),
+            scenario=scenario, controllers=names, seed=seed, trials=trials, workers=workers,
+            scheduler=scheduler, cluster=cluster, calibrate=calibrate or None,
+            calibrate_trials=calibrate_trials, model_path=None if model is None else str(model),
+            video=None if video is None else str(video), viewer=viewer or None,
+        )  # fmt: skip
+        if video is not None:
+            from robustgait.sim.video import check_video_writer
+
+            check_video_writer(video)
         with _progress_bar() as bar:
-            tracker = _CampaignProgress(bar, names)
-            path, root = run_validate(
-                s,
-                folder,
-                plant,
-                scenario,
-                names,
-                spec_arg=str(spec),
-                sweep=sweep,
-                trials=trials,
-                seed=seed,
-                video=video,
-                viewer=viewer,
-                progress=_progress,
-                on_trial=tracker,
-                campaign=opts,
+            path, _root = run_validate(
+                s, folder, request, str(spec), _progress, _CampaignProgress(bar, names)
             )
     except _user_errors() as exc:
         _fail(str(exc))
-    for png in validation_plots(path, root):
-        _progress(f"wrote {png}")
     out.print(f"wrote {path}")
 
 

@@ -1,20 +1,40 @@
 """Runs stages: reads upstream artifacts (checked), calls the stage, writes atomically, plots.
 
 The stage modules (``robustgait.stages.*``) are pure: ``run(spec, upstream, progress) ->
-Group``. Everything about files lives here and in :mod:`robustgait.artifacts`.
+Group``, and ``validate.run(spec, request, upstream, io) -> ValidateResult``. Everything
+about files lives here, in :mod:`robustgait.artifacts` and in the one atomic writer
+:mod:`robustgait.files`; a campaign reaches its record stores, its artifact and its
+calibration through :class:`CampaignFiles`.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
 from robustgait import plots
-from robustgait.artifacts import is_current, read_artifact, write_artifact
+from robustgait.artifacts import (
+    Artifact,
+    Group,
+    file_sha256,
+    is_current,
+    read_artifact,
+    write_artifact,
+)
+from robustgait.control.robust_law import RobustLaw
+from robustgait.files import write_text_atomic
+from robustgait.plots.validation import validation_plots
 from robustgait.spec import GaitSpec
 from robustgait.stages import floquet, gait, linearize, synth
+from robustgait.stages import validate as validate_stage
+from robustgait.validation.campaign import OWN_MODEL, Calibration
+from robustgait.validation.executors import Executor, make_executor
+from robustgait.validation.laws import laws_from_artifacts, upstream_stages
+from robustgait.validation.records import RecordStore
+from robustgait.validation.request import ValidateRequest
 
 STAGES: dict[str, ModuleType] = {
     "gait": gait,
@@ -83,3 +103,101 @@ def run_pipeline(
         run_stage(stage, spec, out_dir, spec_arg, progress)
         report.append((stage, "ran", time.perf_counter() - t0))
     return report
+
+
+# ---------------------------------------------------------------------------------------
+# validate
+def validate_path(out_dir: Path, plant: str, scenario: str, mode: str = "single") -> Path:
+    """``validate/<plant>-<scenario><suffix>`` of an artifact mode (or the calibration)."""
+    suffix = {
+        "single": "",
+        "sweep": "-sweep",
+        "trials": "-trials",
+        "trials-calibrated": "-trials-calibrated",
+        "calibration": "-calibration",
+    }[mode]
+    ext = ".json" if mode == "calibration" else ".h5"
+    return Path(out_dir) / "validate" / f"{plant}-{scenario}{suffix}{ext}"
+
+
+def read_upstream(
+    spec: GaitSpec, out_dir: Path, stages: tuple[str, ...], spec_arg: str = "SPEC"
+) -> dict[str, Artifact]:
+    """The checked artifacts ``stages`` of ``out_dir``."""
+    return {s: read_artifact(artifact_path(out_dir, s), s, spec, spec_arg) for s in stages}
+
+
+def load_laws(
+    spec: GaitSpec, out_dir: Path, controllers: tuple[str, ...], spec_arg: str = "SPEC"
+) -> tuple[dict[str, RobustLaw], dict[str, Artifact]]:
+    """RobustLaw per controller from the artifacts of ``out_dir``, and those artifacts."""
+    arts = read_upstream(spec, out_dir, upstream_stages(controllers), spec_arg)
+    return laws_from_artifacts(spec, arts, controllers), arts
+
+
+class CampaignFiles:
+    """The files of one campaign (:class:`robustgait.stages.validate.CampaignIO`)."""
+
+    def __init__(
+        self, spec: GaitSpec, out_dir: Path, request: ValidateRequest, inputs: list[Path]
+    ) -> None:
+        self.spec, self.out_dir, self.request, self.inputs = spec, out_dir, request, inputs
+        model = request.model_path
+        self.model_sha256 = file_sha256(Path(model)) if model else OWN_MODEL
+
+    def path(self, mode: str) -> Path:
+        return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
+
+    def store(self, mode: str, key: dict[str, object]) -> RecordStore:
+        return RecordStore(self.path(mode).with_suffix(""), key)
+
+    def calibration_store(self, magnitude: float, key: dict[str, object]) -> RecordStore:
+        return RecordStore(self.path("calibration").with_suffix("") / f"m{magnitude:.6g}", key)
+
+    def record_folder(self, mode: str) -> str:
+        p = self.path(mode)
+        return os.path.relpath(p.with_suffix(""), p.parent)
+
+    def publish(self, mode: str, root: Group) -> None:
+        write_artifact(self.path(mode), "validate", self.spec, root, self.inputs)
+
+    def save_calibration(self, cal: Calibration) -> None:
+        write_text_atomic(self.path("calibration"), cal.to_json())
+
+    def load_calibration(self) -> Calibration | None:
+        p = self.path("calibration")
+        return Calibration.from_json(p.read_text()) if p.exists() else None
+
+    def executor(self) -> Executor:
+        r = self.request
+        return make_executor(r.workers, r.scheduler, r.cluster)
+
+
+def run_validate(
+    spec: GaitSpec,
+    out_dir: Path,
+    request: ValidateRequest,
+    spec_arg: str = "SPEC",
+    progress: Callable[[str], None] = lambda _m: None,
+    on_trial: Callable[..., None] = lambda _label, _rec, _recs, _total: None,
+) -> tuple[Path, Group]:
+    """Check the request, read its upstream, run the validate stage, write its artifact and
+    figures; returns the artifact's path and root group."""
+    request.check(spec)  # one line before any work
+    if request.model_path is not None:
+        from robustgait.sim.a1 import load_scene
+
+        load_scene(request.model_path)  # a missing file or name: one line, before any work
+    stages = validate_stage.upstream(request)
+    inputs = [artifact_path(out_dir, s) for s in stages]
+    upstream = read_upstream(spec, out_dir, stages, spec_arg)
+    files = CampaignFiles(spec, out_dir, request, inputs)
+    t0 = time.perf_counter()
+    result = validate_stage.run(spec, request, upstream, files, progress, on_trial)
+    path = files.path(result.mode)
+    if not request.campaign:  # a campaign publishes its artifact as it goes
+        result.root.attrs["wall_time_s"] = time.perf_counter() - t0
+        write_artifact(path, "validate", spec, result.root, inputs)
+    for png in validation_plots(path, result.root):
+        progress(f"wrote {png}")
+    return path, result.root

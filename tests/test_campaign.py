@@ -18,11 +18,12 @@ from scipy.stats import binomtest
 from typer.testing import CliRunner
 
 from robustgait.cli import app
+from robustgait.pipeline import load_laws
 from robustgait.sim.disturbances import make_disturbance
 from robustgait.spec import Scenario
 from robustgait.validation.campaign import Plan, run_campaign
 from robustgait.validation.executors import DaskExecutor, ProcessExecutor
-from robustgait.validation.laws import CONTROLLERS, load_laws
+from robustgait.validation.laws import CONTROLLERS
 from robustgait.validation.records import RecordStore
 from robustgait.validation.stats import mcnemar_exact_p, paired_counts, survival_curve
 from tests.conftest import DEFAULT_SPEC
@@ -251,7 +252,7 @@ def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) 
     even where the spec leaves them on for single runs."""
     import robustgait.validation.a1 as a1
     from robustgait.control.robust_law import RobustLaw
-    from robustgait.validation.runner import TrialTask, run_trial
+    from robustgait.validation.runner import TrialTask, run_trial, trial_scenario
 
     class Seen(Exception):
         pass
@@ -262,7 +263,8 @@ def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) 
     monkeypatch.setattr(a1, "run_a1_trial", spy)
     assert spec.a1.diagnostics
     law = RobustLaw.zero(np.zeros((spec.gait.period_samples, 16)), np.ones((60, 4), bool))
-    task = TrialTask(spec, "a1", "random_force", "normal", 0, 60.0, law, np.zeros(16))
+    sc = trial_scenario(spec, spec.scenario("random_force"), 0, 60.0)
+    task = TrialTask(spec, "a1", sc, "normal", 0, law, np.zeros(16))
     with pytest.raises(Seen) as seen:
         run_trial(task)
     assert seen.value.args == (False,)

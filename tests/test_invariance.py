@@ -16,9 +16,9 @@ from robustgait.analysis.orbit import find_orbit
 from robustgait.artifacts import read_artifact
 from robustgait.model import invariance
 from robustgait.model.srb import NX
+from robustgait.pipeline import load_laws
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import load_spec
-from robustgait.validation.laws import load_laws
 from tests.conftest import DEFAULT_SPEC
 
 REANCHORED = ["mpc.position_reference=reanchored"]

@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from robustgait.cli import app
 from robustgait.control.robust_law import RobustLaw
+from robustgait.pipeline import load_laws
 from robustgait.spec import GaitSpec
-from robustgait.validation.laws import load_laws
 from robustgait.validation.metrics import recovery_time_s, wilson_interval
 from robustgait.validation.srb import run_srb_trial
 from tests.conftest import DEFAULT_SPEC

@@ -3,7 +3,8 @@
 * ``<stem>-success.png``: success rate per controller, bars with Wilson 95 % intervals
   (Fig. 6);
 * ``<stem>-survival.png``: fraction of trials still going against distance travelled (terrain,
-  Fig. 10) or against time (forces);
+  Fig. 10) or against time (forces), as the artifact stores it (``survival_grid``,
+  ``survival_fraction``);
 * ``<stem>-failure-times.png``: histogram of the failure times per controller;
 * ``<stem>-com.png`` (push scenarios, e.g. ``payload_push``): COM y and z of every trial,
   one colour per controller (Fig. 11).
@@ -20,11 +21,8 @@ import numpy as np
 from robustgait.artifacts import Group
 from robustgait.plots.figure import controller_color, plt, save
 from robustgait.plots.template import success_plot
-from robustgait.validation.stats import survival_curve
 
 __all__ = ["campaign_plots"]
-
-CURVE_POINTS = 200
 
 
 def _controllers(root: Group) -> list[str]:
@@ -37,17 +35,9 @@ def survival_plot(root: Group, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     for c in _controllers(root):
         g = root.groups[c]
-        surv = g.data["survived"]
-        if terrain:
-            full = float(root.attrs["terrain_length_m"])
-            end = g.data["distance_m"]
-        else:
-            full = float(np.nanmax(g.data["simulated_s"]))
-            end = g.data["failure_time_s"]
-        grid = np.linspace(0.0, full, CURVE_POINTS)
         ax.step(
-            grid,
-            survival_curve(end, surv, grid, full),
+            g.data["survival_grid"],
+            g.data["survival_fraction"],
             where="post",
             color=controller_color(c),
             label=f"{c} ({g.attrs['successes']}/{g.attrs['trials']})",

@@ -22,7 +22,6 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -31,19 +30,30 @@ from robustgait.spec import GaitSpec, Scenario, canonical_json
 from robustgait.validation.executors import Executor
 from robustgait.validation.metrics import bisect_margin
 from robustgait.validation.records import RecordStore
-from robustgait.validation.runner import TrialRecord, TrialTask, magnitude_field, run_trial
+from robustgait.validation.runner import (
+    TrialRecord,
+    TrialTask,
+    magnitude_field,
+    raw_term_peak_N,
+    run_trial,
+    trial_scenario,
+)
 from robustgait.validation.srb import run_srb_trial
 from robustgait.validation.stats import success
 
-MARGIN_TOL_N = 2.0  # issue 3: bisection to +-2 N
+MARGIN_TOL_N = 2.0  # bisection of the margin to +-2 N
 
 
 @dataclass(frozen=True)
 class MarginResult:
+    """The margin of one controller along one axis; ``max_raw_v_N`` is the largest raw robust
+    term over the surviving evaluations (:func:`~robustgait.validation.runner.raw_term_peak_N`)."""
+
     controller: str
     axis: str
     margin_N: float
     evaluations: list[tuple[float, bool]]
+    max_raw_v_N: float = 0.0
 
 
 def workers() -> int:
@@ -53,13 +63,18 @@ def workers() -> int:
 def _margin_task(
     spec: GaitSpec, scenario: Scenario, law: RobustLaw, z0: np.ndarray, axis: str, hi_N: float
 ) -> MarginResult:
-    sc = scenario.model_copy(update={"axis": axis})
+    raw = [0.0]
 
     def survives(peak: float) -> bool:
-        return run_srb_trial(spec, sc, law, z0, peak_N=peak).survived
+        # the push of this evaluation, resolved and validated like a campaign's scenario
+        sc = Scenario.model_validate({**scenario.model_dump(), "axis": axis, "peak_N": peak})
+        log = run_srb_trial(spec, sc, law, z0)
+        if log.survived:
+            raw[0] = max(raw[0], raw_term_peak_N(law, log))
+        return log.survived
 
     margin, evals = bisect_margin(survives, 0.0, hi_N, MARGIN_TOL_N)
-    return MarginResult(law.name, axis, margin, evals)
+    return MarginResult(law.name, axis, margin, evals, raw[0])
 
 
 def margin_sweep(
@@ -90,6 +105,7 @@ CALIBRATION_MAX_EVALS = 8  # magnitudes tried at most by one calibration
 CALIBRATION_MAX_DOUBLINGS = 3  # an easy paper magnitude is doubled at most this often
 RESOLUTION = {"max_N": 0.5, "peak_N": 0.5, "terrain_block_height_m": 5e-4}  # bisection stop
 
+OWN_MODEL = "robustgait.sim.a1"  # the campaign key's model of a run without --model
 OnRecord = Callable[[TrialRecord | None, dict[tuple[str, int], TrialRecord]], None]
 
 
@@ -105,6 +121,8 @@ class Plan:
     seeds: list[int]
     magnitude: float
     model_path: str | None = None
+    #: sha256 of the MJCF at ``model_path`` (the pipeline reads it), or our own model's name
+    model_sha256: str = OWN_MODEL
 
     @property
     def scenario(self) -> Scenario:
@@ -112,11 +130,6 @@ class Plan:
 
     def key(self) -> dict[str, object]:
         """What a campaign folder's records belong to (:class:`RecordStore`)."""
-        model_sha = (
-            hashlib.sha256(Path(self.model_path).read_bytes()).hexdigest()
-            if self.model_path
-            else "robustgait.sim.a1"
-        )
         data = json.loads(canonical_json(self.spec))
         data["scenarios"] = {self.scenario_name: data["scenarios"][self.scenario_name]}
         spec_json = json.dumps(data, sort_keys=True, separators=(",", ":"))
@@ -127,24 +140,15 @@ class Plan:
             "scenario": self.scenario_name,
             "magnitude_field": magnitude_field(self.scenario),
             "magnitude": self.magnitude,
-            "model_sha256": model_sha,
+            "model_sha256": self.model_sha256,
         }
 
     def tasks(self) -> list[TrialTask]:
         """Seed-major order, so a partial campaign is as paired as it can be."""
         return [
-            TrialTask(
-                self.spec,
-                self.plant,
-                self.scenario_name,
-                name,
-                seed,
-                self.magnitude,
-                law,
-                self.z0,
-                self.model_path,
-            )
+            TrialTask(self.spec, self.plant, sc, name, seed, law, self.z0, self.model_path)
             for seed in self.seeds
+            for sc in (trial_scenario(self.spec, self.scenario, seed, self.magnitude),)
             for name, law in self.laws.items()
         ]
 
@@ -215,9 +219,12 @@ class Calibration:
         )
 
 
+StoreFor = Callable[[float, dict[str, object]], RecordStore]
+
+
 def calibrate(
     plan: Plan,
-    folder: Path,
+    store_for: StoreFor,
     executor: Executor,
     band: tuple[float, float] = CALIBRATION_BAND,
     on_eval: Callable[[float, int, int], None] = lambda _m, _k, _n: None,
@@ -230,7 +237,7 @@ def calibrate(
     value, a rate above the band doubles it (at most 3 times), a rate below bisects
     [0, paper]; it stops inside the band, at the resolution (0.5 N, 0.5 mm) or after 8
     magnitudes, and returns the magnitude whose rate was closest to the band's centre. Each
-    magnitude is a resumable campaign in ``folder/m<magnitude>``.
+    magnitude is a resumable campaign in the record store ``store_for(magnitude, key)``.
     """
     sc_field = magnitude_field(plan.scenario)
     res = RESOLUTION[sc_field]
@@ -242,9 +249,9 @@ def calibrate(
     def rate_at(m: float) -> float:
         p = Plan(
             plan.spec, plan.plant, plan.scenario_name, normal, plan.z0, plan.seeds, m,
-            plan.model_path,
+            plan.model_path, plan.model_sha256,
         )
-        store = RecordStore(Path(folder) / f"m{m:.6g}", p.key())
+        store = store_for(m, p.key())
         recs = run_campaign(p, store, executor, on_record)
         s = success(r.survived for r in recs.values())
         evals.append((m, s.k, s.n))

@@ -1,7 +1,7 @@
 """The controllers of a validation: the normal MPC, the two synthesized robust laws (eq. 22)
 from the artifacts, and a hand-made baseline.
 
-``damper`` is the obvious alternative a synthesis must beat (issue 7): a horizontal force
+``damper`` is the obvious alternative a synthesis must beat: a horizontal force
 ``-d (rdot - rdot*_k)`` on the COM (``validate.damper_Ns_per_m``), split equally over the
 stance legs and limited in size like the robust terms (``validate.v_max_N``). It is written
 as a RobustLaw with ``Lambda_inv = I``, so every plant applies it exactly like the others.
@@ -9,11 +9,11 @@ as a RobustLaw with ``Lambda_inv = I``, so every plant applies it exactly like t
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Mapping
 
 import numpy as np
 
-from robustgait.artifacts import Artifact, read_artifact
+from robustgait.artifacts import Artifact
 from robustgait.control.robust_law import RobustLaw
 from robustgait.spec import GaitSpec
 
@@ -31,20 +31,17 @@ def damper_gain(n: int, d_Ns_per_m: float) -> np.ndarray:
     return G
 
 
-def upstream_paths(out_dir: Path, controllers: tuple[str, ...]) -> dict[str, Path]:
+def upstream_stages(controllers: tuple[str, ...]) -> tuple[str, ...]:
+    """The artifacts the laws of ``controllers`` are built from."""
     synthesized = any(c in SYNTHESIZED for c in controllers)
-    stages = ["gait", "floquet", "synth"] if synthesized else ["gait"]
-    return {s: Path(out_dir) / f"{s}.h5" for s in stages}
+    return ("gait", "floquet", "synth") if synthesized else ("gait",)
 
 
-def load_laws(
-    spec: GaitSpec, out_dir: Path, controllers: tuple[str, ...], spec_arg: str = "SPEC"
-) -> tuple[dict[str, RobustLaw], dict[str, Artifact]]:
-    """RobustLaw per controller (K = 0 for 'normal'), and the artifacts they came from."""
-    arts = {
-        s: read_artifact(p, s, spec, spec_arg)
-        for s, p in upstream_paths(out_dir, controllers).items()
-    }
+def laws_from_artifacts(
+    spec: GaitSpec, arts: Mapping[str, Artifact], controllers: tuple[str, ...]
+) -> dict[str, RobustLaw]:
+    """RobustLaw per controller (K = 0 for 'normal') from the upstream artifacts
+    (:func:`upstream_stages`; the pipeline reads them)."""
     gait = arts["gait"]
     Z, contact = gait["z_aug"], gait["contact"]
     laws: dict[str, RobustLaw] = {}
@@ -76,4 +73,4 @@ def load_laws(
             name=c,
             v_max_N=spec.validation.v_max_N,
         )
-    return laws, arts
+    return laws

@@ -9,7 +9,9 @@ root attributes
     ``calibrated_magnitude`` and ``calibration_json`` (nan / '' without a calibration),
     ``force_start_s`` (the fair start), ``trials_requested``, ``first_seed``,
     ``trials_done`` (all controllers), ``complete``, ``record_folder`` (relative to the file),
-    ``executor``, ``workers``, ``controllers_json``;
+    ``executor``, ``workers``, ``controllers_json``, and the sector of the certificate
+    (:func:`sector_attrs`: ``v_max_N``, ``sector_min``, ``certified_raw_v_N``, ``max_raw_v_N``,
+    ``raw_exceeds_certificate``);
 root datasets
     ``seeds`` (n,), ``done`` (n_controllers, n) bool: which (controller, seed) trials are
     recorded (rows in ``controllers_json`` order);
@@ -19,7 +21,9 @@ one group per controller
     scenarios add ``trace_t_s``, ``trace_com_y_m``, ``trace_com_z_m`` (trials x samples, nan
     padded; Fig. 11); attributes ``trials``, ``successes``, ``success_rate``, ``ci_low``,
     ``ci_high`` (Wilson 95 %), ``failure_tally_json`` (reasons without numbers: count),
-    ``failure_reasons_json`` (per seed), ``median_failure_time_s``, ``median_failure_distance_m``;
+    ``failure_reasons_json`` (per seed), ``median_failure_time_s``, ``median_failure_distance_m``,
+    ``max_raw_v_N``; ``survival_grid`` and ``survival_fraction`` (Fig. 10, :func:`survival`:
+    the fraction of trials still going against distance on terrain, else against time);
     a robust controller has a subgroup ``vs_normal`` with ``both``, ``only_robust``,
     ``only_normal``, ``neither``, ``pairs`` and ``mcnemar_p`` (exact, two-sided).
 """
@@ -28,17 +32,18 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 
 from robustgait.artifacts import Group
 from robustgait.sim.disturbances import force_start_s
+from robustgait.validation.laws import SYNTHESIZED
 from robustgait.validation.runner import TrialRecord, magnitude_field, reason_category
-from robustgait.validation.stats import failure_tally, paired_counts, success
+from robustgait.validation.stats import failure_tally, paired_counts, success, survival_curve
 
-__all__ = ["campaign_group", "summary_lines"]
+__all__ = ["campaign_group", "sector_attrs", "summary_lines", "survival"]
+
+CURVE_POINTS = 200  # samples of each survival curve (Fig. 10)
 
 
 def _padded(rows: list[list[float]]) -> np.ndarray:
@@ -89,12 +94,42 @@ def _controller_group(recs: list[TrialRecord], push: bool) -> Group:
     return g
 
 
+def sector_attrs(spec, max_raw_v_N: float) -> dict[str, object]:
+    """What the certificate of a saturation-aware synthesis covers, and what the laws asked for.
+
+    ``synth.sector_min`` claims the certificate holds for raw robust terms up to ``v_max_N /
+    sector_min`` (the size limit scales a larger term by less than sector_min);
+    ``raw_exceeds_certificate`` says a synthesized law's raw term went beyond that.
+    """
+    v_max, beta = spec.validation.v_max_N, spec.synth.sector_min
+    return {
+        "v_max_N": v_max,
+        "sector_min": beta,
+        "certified_raw_v_N": v_max / beta,
+        "max_raw_v_N": max_raw_v_N,
+        "raw_exceeds_certificate": bool(max_raw_v_N > v_max / beta),
+    }
+
+
+def survival(recs: list[TrialRecord], terrain: bool, terrain_length_m: float):
+    """(grid, fraction) of Fig. 10: trials still going against distance (terrain) or time."""
+    if not recs:
+        return np.zeros(0), np.zeros(0)
+    if terrain:
+        full = float(terrain_length_m)
+        end = np.array([r.distance_m for r in recs], dtype=float)
+    else:
+        full = float(np.nanmax(np.array([r.simulated_s for r in recs], dtype=float)))
+        end = np.array([r.failure_time_s for r in recs], dtype=float)
+    grid = np.linspace(0.0, full, CURVE_POINTS)
+    return grid, survival_curve(end, np.array([r.survived for r in recs], dtype=bool), grid, full)
+
+
 def campaign_group(
     plan,
     records: dict[tuple[str, int], TrialRecord],
     *,
-    artifact_path: Path,
-    record_folder: Path,
+    record_folder: str,
     paper_magnitude: float,
     calibration=None,
     executor: str = "",
@@ -123,13 +158,12 @@ def campaign_group(
             "first_seed": seeds[0],
             "trials_done": int(done.sum()),
             "complete": bool(done.all()),
-            "record_folder": os.path.relpath(record_folder, Path(artifact_path).parent),
+            "record_folder": record_folder,
             "executor": executor,
             "workers": workers,
             "controllers_json": json.dumps(names),
             "feedback": plan.spec.validation.feedback,
             "position_feedback": plan.spec.validation.position_feedback,
-            "v_max_N": plan.spec.validation.v_max_N,
         },
         data={"seeds": np.array(seeds, dtype=int), "done": done},
     )
@@ -137,8 +171,17 @@ def campaign_group(
         c: sorted((r for r in records.values() if r.controller == c), key=lambda r: r.seed)
         for c in names
     }
+    raw = 0.0
     for c in names:
-        root.groups[c] = _controller_group(by_ctrl[c], sc.kind == "push")
+        g = root.groups[c] = _controller_group(by_ctrl[c], sc.kind == "push")
+        grid, frac = survival(by_ctrl[c], sc.terrain, sc.terrain_length_m)
+        g.data.update(survival_grid=grid, survival_fraction=frac)
+        g.units["survival_grid"] = "m" if sc.terrain else "s"
+        peaks = [r.max_raw_v_N for r in by_ctrl[c] if not math.isnan(r.max_raw_v_N)]
+        g.attrs["max_raw_v_N"] = max(peaks, default=math.nan)
+        if c in SYNTHESIZED and peaks:
+            raw = max(raw, max(peaks))
+    root.attrs.update(sector_attrs(plan.spec, raw))
     if "normal" in names:
         normal = {r.seed: r.survived for r in by_ctrl["normal"]}
         for c in names:

@@ -35,11 +35,13 @@ import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
 from robustgait.spec import GaitSpec, Scenario
+from robustgait.validation.trial import TrialLog
 
 __all__ = [
     "TrialRecord",
     "TrialTask",
     "magnitude_field",
+    "raw_term_peak_N",
     "reason_category",
     "run_trial",
     "trial_scenario",
@@ -78,7 +80,8 @@ def magnitude_field(sc: Scenario) -> str:
 
 
 def trial_scenario(spec: GaitSpec, sc: Scenario, seed: int, magnitude: float) -> Scenario:
-    """The scenario of one trial: the seed and magnitude set, the duration of a terrain run."""
+    """The scenario of one trial: the seed and magnitude set, the duration of a terrain run,
+    validated (:class:`~robustgait.spec.Scenario`)."""
     upd: dict[str, Any] = {"seed": seed, magnitude_field(sc): magnitude}
     if sc.terrain:
         upd["duration_s"] = sc.terrain_length_m / spec.gait.speed_mps
@@ -88,24 +91,25 @@ def trial_scenario(spec: GaitSpec, sc: Scenario, seed: int, magnitude: float) ->
         upd.update(
             start_s=sc.start_s + shift, end_s=sc.end_s + shift, duration_s=sc.duration_s + shift
         )
-    return sc.model_copy(update=upd)
+    # model_validate, not model_copy: the resolved scenario is checked like any other
+    return Scenario.model_validate({**sc.model_dump(), **upd})
 
 
 @dataclass(frozen=True)
 class TrialTask:
     """Everything one trial needs, picklable (sent to process-pool or Dask workers).
 
-    ``law`` is the controller's :class:`RobustLaw` (K = 0 for 'normal'); ``z0`` the template's
-    start on the orbit (``gait.h5`` ``z_aug[0]``; unused on the A1); ``model_path`` another A1
-    MJCF (None: our own model).
+    ``scenario`` is the trial's resolved scenario (:func:`trial_scenario`: seed, magnitude and
+    duration set, validated); ``law`` the controller's :class:`RobustLaw` (K = 0 for
+    'normal'); ``z0`` the template's start on the orbit (``gait.h5`` ``z_aug[0]``; unused on
+    the A1); ``model_path`` another A1 MJCF (None: our own model).
     """
 
     spec: GaitSpec
     plant: str
-    scenario_name: str
+    scenario: Scenario
     controller: str
     seed: int
-    magnitude: float
     law: RobustLaw
     z0: np.ndarray
     model_path: str | None = None
@@ -114,6 +118,11 @@ class TrialTask:
     def key(self) -> tuple[str, int]:
         return (self.controller, self.seed)
 
+    @property
+    def magnitude(self) -> float:
+        """The campaign's magnitude, as the resolved scenario holds it."""
+        return float(getattr(self.scenario, magnitude_field(self.scenario)))
+
 
 @dataclass(frozen=True)
 class TrialRecord:
@@ -121,6 +130,9 @@ class TrialRecord:
 
     ``distance_m``: forward distance of the COM from start to end (or failure);
     ``trace_*``: the COM's y and z at 40 Hz, push scenarios only (Fig. 11), else empty.
+    ``max_raw_v_N``: the largest component of the law's raw term on the stance legs, before the
+    size limit, over the samples the law acted on (:func:`~robustgait.validation.laws.
+    raw_term_peak_N`; nan in records written before it existed).
     ``wall_s`` is the only field that differs between identical runs.
     """
 
@@ -137,6 +149,7 @@ class TrialRecord:
     trace_t_s: list[float] = field(default_factory=list)
     trace_com_y_m: list[float] = field(default_factory=list)
     trace_com_z_m: list[float] = field(default_factory=list)
+    max_raw_v_N: float = math.nan
 
     @property
     def key(self) -> tuple[str, int]:
@@ -168,11 +181,32 @@ def reason_category(reason: str) -> str:
     return re.sub(r"-?\d+(\.\d+)?", "#", reason) if reason else ""
 
 
+def raw_term_peak_N(law: RobustLaw, log: TrialLog, law_on_s: float = 0.0) -> float:
+    """Largest |component| of the raw robust term K Lambda_k^-1 S (z - z*_k) (eq. 22) on the
+    stance legs, before the size limit ``v_max_N``, over the samples from ``law_on_s`` on.
+
+    The certificate of a saturation-aware synthesis (``synth.sector_min``) covers raw terms up
+    to ``v_max_N / sector_min``; this is what the trial's law actually asked for. The state is
+    the law's input as logged (``z_aug`` on the template, ``z`` on the A1), at sample k = i
+    mod M; only the samples the law acted on count (as many as rows of ``v``).
+    """
+    Z = log.data["z_aug"] if "z_aug" in log.data else log.data["z"]
+    t = log.data["t"]
+    steps = min(len(log.data["v"]), len(Z))
+    mask = np.repeat(law.contact, 3, axis=1)
+    peak = 0.0
+    for i in range(steps):
+        if t[i] < law_on_s or not np.all(np.isfinite(Z[i])):
+            continue
+        k = i % law.M
+        peak = max(peak, float(np.abs(law.raw(k, Z[i, : law.n]) * mask[k]).max()))
+    return peak
+
+
 def run_trial(task: TrialTask) -> TrialRecord:
     """Run one trial of ``task`` on its plant and return its record (never raises for a fall:
     a failure is an outcome)."""
-    spec = task.spec
-    sc = trial_scenario(spec, spec.scenario(task.scenario_name), task.seed, task.magnitude)
+    spec, sc = task.spec, task.scenario
     wall0 = time.perf_counter()
     if task.plant == "srb":
         from robustgait.validation.srb import run_srb_trial
@@ -180,6 +214,7 @@ def run_trial(task: TrialTask) -> TrialRecord:
         log = run_srb_trial(spec, sc, task.law, task.z0)
         t, com = log.data["t"], log.data["x"][:, 0:3]
         simulated = float(log.attrs["duration_s"])
+        law_on_s = 0.0
     else:
         from robustgait.sim.layered import layered_config_from_spec
         from robustgait.validation.a1 import run_a1_trial
@@ -190,6 +225,7 @@ def run_trial(task: TrialTask) -> TrialRecord:
         log = run_a1_trial(spec, sc, task.law, model_path=task.model_path, config=config)
         t, com = log.data["t"], log.data["com"]
         simulated = float(log.attrs["simulated_s"])
+        law_on_s = spec.a1.law_start_s
     wall = time.perf_counter() - wall0
     a = log.attrs
     trace: dict[str, list[float]] = {}
@@ -211,4 +247,5 @@ def run_trial(task: TrialTask) -> TrialRecord:
         max_abs_y_m=float(a["max_abs_y_m"]),
         wall_s=wall,
         **trace,
+        max_raw_v_N=raw_term_peak_N(task.law, log, law_on_s),
     )
