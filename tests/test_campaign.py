@@ -268,3 +268,102 @@ def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) 
     with pytest.raises(Seen) as seen:
         run_trial(task)
     assert seen.value.args == (False,)
+
+
+# ----------------------------------------------------------------------------- refusals
+# Each option that would do nothing is refused with one line naming what applies, before any
+# artifact is read (so an empty --out folder is enough).
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--scenario", "random_force", "--seed", "3"], "--seed applies to a campaign only"),
+        (["--scenario", "random_force", "--calibrate"], "--calibrate applies to a campaign"),
+        (["--scenario", "random_force", "--calibrate-trials", "4"], "--calibrate-trials applies"),
+        (["--scenario", "random_force", "--workers", "2"], "--workers applies to a campaign"),
+        (["--scenario", "random_force", "--scheduler", "tcp://h:1"], "--scheduler applies"),
+        (["--scenario", "random_force", "--cluster", "local"], "--cluster applies"),
+        (["--scenario", "push", "--sweep", "peak", "--workers", "2"], "a sweep uses every core"),
+        (["--scenario", "push", "--sweep", "peak", "--trials", "2"], "exclude each other"),
+        (["--scenario", "random_force", "--trials", "2", "--calibrate-trials", "3"],
+         "add --calibrate"),
+        (["--scenario", "payload_push"], "payload_kg = 4.54, which only the A1 has"),
+        (["--scenario", "push", "--plant", "a1", "--sweep", "peak"], "use --plant srb"),
+        (["--scenario", "flat", "--video", "x.mp4"], "use --plant a1"),
+        (["--scenario", "random_force", "--plant", "xyz"], "--plant xyz"),
+        (["--scenario", "random_force", "--trials", "2",
+          "--set", "scenarios.random_force.seed=3"], "pass --seed 3"),
+        (["--scenario", "flat", "--set", "scenarios.flat.terrain_length_m=10"],
+         "terrain = true"),
+        (["--scenario", "flat", "--set", "scenarios.flat.terrain_block_height_m=0.02"],
+         "terrain_block_height_m"),
+    ],
+)  # fmt: skip
+def test_an_option_that_does_nothing_is_refused(tmp_path, args, needle) -> None:
+    _one_line_error(_cli("--out", str(tmp_path), *args), needle)
+    assert not (tmp_path / "validate").exists()
+
+
+def test_the_default_seed_and_terrain_fields_are_not_refused(spec) -> None:
+    from robustgait.validation.request import make_request
+
+    sc = Scenario.model_validate(spec.scenario("flat").model_dump())  # a dump repeats defaults
+    assert sc.terrain_length_m == 30.0
+    req = make_request(scenario="random_force", mode="trials", trials=2)
+    assert req.check(spec).seed == 0  # the shipped spec's 'seed = 0' is the default
+
+
+def test_a_trial_task_carries_a_resolved_validated_scenario(spec) -> None:
+    from pydantic import ValidationError
+
+    from robustgait.control.robust_law import RobustLaw
+    from robustgait.validation.runner import trial_scenario
+
+    law = RobustLaw.zero(np.zeros((61, 16)), np.ones((60, 4), bool))
+    plan = Plan(spec, "srb", "random_force", {"normal": law}, np.zeros(16), [4, 5], 37.5)
+    tasks = plan.tasks()
+    assert [(t.seed, t.scenario.seed, t.scenario.max_N) for t in tasks] == [
+        (4, 4, 37.5),
+        (5, 5, 37.5),
+    ]
+    assert all(t.magnitude == 37.5 for t in tasks)
+    with pytest.raises(ValidationError, match="max_N"):  # checked, not copied blindly
+        trial_scenario(spec, spec.scenario("random_force"), 0, -1.0)
+    with pytest.raises(ValidationError, match="duration_s"):  # a terrain run too long
+        trial_scenario(spec.model_copy(update={"gait": spec.gait.model_copy(
+            update={"speed_mps": 0.01})}), spec.scenario("terrain"), 0, 0.05)  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- sector
+def test_sector_attrs_flag_raw_terms_beyond_the_certificate(spec) -> None:
+    from robustgait.stages.validate import _warn_sector
+    from robustgait.validation.report import sector_attrs
+
+    sp = spec.model_copy(update={"synth": spec.synth.model_copy(update={"sector_min": 0.5})})
+    ok, bad = sector_attrs(sp, 39.0), sector_attrs(sp, 41.0)
+    assert ok["certified_raw_v_N"] == sp.validation.v_max_N / 0.5 == 40.0
+    assert not ok["raw_exceeds_certificate"] and bad["raw_exceeds_certificate"]
+    said: list[str] = []
+    from robustgait.artifacts import Group
+
+    _warn_sector(Group(attrs=ok), said.append)
+    assert said == []
+    _warn_sector(Group(attrs=bad), said.append)
+    assert len(said) == 1 and said[0].startswith("WARNING") and "sector_min" in said[0]
+
+
+def test_raw_term_peak_is_the_stance_masked_term_before_the_limit() -> None:
+    from robustgait.control.robust_law import RobustLaw
+    from robustgait.validation.runner import raw_term_peak_N
+    from robustgait.validation.trial import TrialLog
+
+    n, M = 2, 2
+    contact = np.array([[True, False, False, True], [False, True, True, False]])
+    K = np.zeros((12, n))
+    K[0, 0], K[3, 1] = 100.0, 7.0  # leg FR reads x0, leg FL reads x1
+    law = RobustLaw(K, np.stack([np.eye(n)] * 3), np.zeros((M + 1, n)), contact, name="h2",
+                    v_max_N=1.0)  # fmt: skip
+    Z = np.array([[1.0, 1.0], [1.0, 1.0], [np.nan, 0.0]])
+    log = TrialLog("h2", data={"z_aug": Z, "t": np.arange(3.0), "v": np.zeros((2, 12))})
+    # k = 0: FR in stance, 100 N (beyond v_max_N = 1: raw, not limited); k = 1: FL, 7 N
+    assert raw_term_peak_N(law, log) == 100.0
+    assert raw_term_peak_N(law, log, law_on_s=1.0) == 7.0

@@ -11,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from robustgait.cli import app
+from robustgait.spec import Scenario
 from tests.conftest import DEFAULT_SPEC
 
 runner = CliRunner()
@@ -145,10 +146,24 @@ def test_missing_upstream(tmp_path):
     assert not (tmp_path / "linearize.h5").exists()
 
 
-def test_upstream_from_a_different_spec(tmp_path, pipeline):
-    r = invoke("floquet", SPEC, "--out", str(pipeline), "--set", "gait.speed_mps=0.3")
+@pytest.fixture
+def tiny(tmp_path, spec) -> Path:
+    """Hand-made gait, linearize, floquet and synth artifacts of the default spec (a few bytes
+    each, provenance chained like the real ones): what the checks of a read look at."""
+    from robustgait.artifacts import Group, write_artifact
+    from robustgait.pipeline import ORDER, STAGES, artifact_path
+
+    for stage in ORDER:
+        inputs = [artifact_path(tmp_path, u) for u in STAGES[stage].UPSTREAM]
+        g = Group(data={"x": np.arange(3.0)}, attrs={"M": 60})
+        write_artifact(artifact_path(tmp_path, stage), stage, spec, g, inputs)
+    return tmp_path
+
+
+def test_upstream_from_a_different_spec(tiny):
+    r = invoke("floquet", SPEC, "--out", str(tiny), "--set", "gait.speed_mps=0.3")
     _one_line_error(r, "different spec")
-    _no_leftovers(pipeline)
+    _no_leftovers(tiny)
 
 
 def _copy(src: Path, dst: Path) -> Path:
@@ -156,26 +171,26 @@ def _copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-def test_upstream_of_an_older_schema(tmp_path, pipeline):
-    g = _copy(pipeline / "gait.h5", tmp_path / "gait.h5")
+def test_upstream_of_an_older_schema(tmp_path, tiny):
+    g = tiny / "gait.h5"
+    (tiny / "linearize.h5").unlink()
     with h5py.File(g, "a") as h:
         h.attrs["schema_version"] = 0
     _one_line_error(invoke("linearize", SPEC, "--out", str(tmp_path)), "schema version")
     assert not (tmp_path / "linearize.h5").exists()
 
 
-def test_stale_upstream_by_hash(tmp_path, pipeline):
-    for s in ("gait", "linearize"):
-        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+def test_stale_upstream_by_hash(tmp_path, tiny):
     with h5py.File(tmp_path / "gait.h5", "a") as h:
         h.attrs["note"] = "edited after linearize"  # changes the file's sha256
     _one_line_error(invoke("floquet", SPEC, "--out", str(tmp_path)), "changed")
 
 
 @pytest.mark.parametrize("damage", ["truncate", "text"])
-def test_truncated_or_non_hdf5_upstream(tmp_path, pipeline, damage):
+def test_truncated_or_non_hdf5_upstream(tmp_path, tiny, damage):
     g = tmp_path / "gait.h5"
-    data = (pipeline / "gait.h5").read_bytes()
+    (tiny / "linearize.h5").unlink()
+    data = g.read_bytes()
     g.write_bytes(data[: len(data) // 2] if damage == "truncate" else b"not hdf5\n")
     _one_line_error(invoke("linearize", SPEC, "--out", str(tmp_path)), "HDF5")
     r = invoke("inspect", str(g))
@@ -200,21 +215,22 @@ def test_lmi_solve_that_is_not_optimal(tmp_path, pipeline, monkeypatch):
     _no_leftovers(tmp_path)
 
 
-def test_changing_a_synth_field_reruns_only_synth(tmp_path, pipeline):
-    for s in ("gait", "linearize", "floquet", "synth"):
-        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
-    r = invoke("run", SPEC, "--out", str(tmp_path), "--set", "synth.w_scale_N=[40, 40, 40]")
-    assert r.exit_code == 0, r.output
-    stages = ("gait", "linearize", "floquet", "synth")
-    status = {w[0]: w[1] for w in map(str.split, r.output.splitlines()) if w and w[0] in stages}
-    assert status == {
-        "gait": "current",
-        "linearize": "current",
-        "floquet": "current",
-        "synth": "ran",
-    }
+def test_changing_a_synth_field_makes_only_synth_stale(tiny, spec):
+    """``run`` reruns exactly :func:`stale_stages` (run_pipeline); a synth field stales synth."""
+    from robustgait.pipeline import stale_stages
+
+    assert stale_stages(spec, tiny) == []
+    changed = spec.model_copy(
+        update={"synth": spec.synth.model_copy(update={"w_scale_N": [40.0, 40.0, 40.0]})}
+    )
+    assert stale_stages(changed, tiny) == ["synth"]
+    faster = spec.model_copy(update={"gait": spec.gait.model_copy(update={"speed_mps": 0.3})})
+    assert stale_stages(faster, tiny) == ["gait", "linearize", "floquet", "synth"]
+    mine = spec.model_copy(update={"scenarios": {**spec.scenarios, "mine": Scenario(kind="none")}})
+    assert stale_stages(mine, tiny) == []  # adding a scenario stales nothing
 
 
+@pytest.mark.slow  # fast twin: test_changing_a_synth_field_makes_only_synth_stale
 def test_adding_a_scenario_makes_nothing_stale(tmp_path, pipeline):
     for s in ("gait", "linearize", "floquet", "synth"):
         _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
