@@ -44,6 +44,15 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     return (UserError, ValidationError)
 
 
+def _message(exc: BaseException) -> str:
+    """One line: a UserError's message, or the first problem of a pydantic ValidationError."""
+    errors = getattr(exc, "errors", None)
+    if callable(errors) and errors():
+        e = errors()[0]
+        return f"{'.'.join(str(p) for p in e['loc']) or 'input'}: {e['msg']}"
+    return str(exc)
+
+
 def _fail(msg: str) -> None:
     err.print(f"error: {msg}", soft_wrap=True)
     raise typer.Exit(2)
@@ -55,7 +64,7 @@ def _load(spec_path: Path, sets: list[str] | None, extra: list[str]):
     try:
         return load_spec(spec_path, list(sets or []) + extra)
     except _user_errors() as exc:
-        _fail(str(exc))
+        _fail(_message(exc))
 
 
 def _progress(msg: str) -> None:
@@ -70,7 +79,7 @@ def _stage(stage: str, spec_path: Path, sets, out_dir, extra: list[str]) -> None
     try:
         path = run_stage(stage, spec, folder, str(spec_path), _progress)
     except _user_errors() as exc:
-        _fail(str(exc))
+        _fail(_message(exc))
     out.print(f"wrote {path}")
 
 
@@ -132,7 +141,7 @@ def run(
     try:
         report = run_pipeline(s, folder, force, str(spec), _progress)
     except _user_errors() as exc:
-        _fail(str(exc))
+        _fail(_message(exc))
     for stage, status, secs in report:
         out.print(f"{stage:10s} {status:8s} {secs:6.1f} s")
     out.print(f"artifacts in {folder}")
@@ -219,7 +228,7 @@ def validate(
                 s, folder, request, str(spec), _progress, _CampaignProgress(bar, names)
             )
     except _user_errors() as exc:
-        _fail(str(exc))
+        _fail(_message(exc))
     out.print(f"wrote {path}")
 
 
@@ -281,7 +290,7 @@ def inspect(
     try:
         info = describe(file)
     except _user_errors() as exc:
-        _fail(str(exc))
+        _fail(_message(exc))
     if as_json:
         sys.stdout.write(json.dumps(info, indent=2, sort_keys=True, default=str) + "\n")
         return

@@ -54,6 +54,13 @@ OPTION: dict[str, str] = {
     "video": "--video",
     "viewer": "--viewer",
 }
+#: The one-line reason of a count below its minimum.
+AT_LEAST: dict[str, str] = {
+    "trials": "need at least one trial per controller",
+    "workers": "need at least one worker",
+    "calibrate_trials": "need at least one trial per calibration magnitude",
+    "seed": "seeds are non-negative",
+}
 #: Options that only a campaign (``--trials``) reads.
 CAMPAIGN_ONLY = ("seed", "calibrate", "calibrate_trials", "workers", "scheduler", "cluster")
 #: Options that only the full-order robot reads.
@@ -157,5 +164,6 @@ def make_request(**fields: object) -> ValidateRequest:
         msg = e["msg"].removeprefix("Value error, ")
         if e["loc"]:
             field = str(e["loc"][0])
+            msg = AT_LEAST.get(field, msg) if e["type"] == "greater_than_equal" else msg
             raise ValidateError(f"{OPTION.get(field, field)} {e.get('input')}: {msg}") from None
         raise ValidateError(msg) from None
