@@ -153,7 +153,7 @@ def test_modules_stay_small() -> None:
 
 def test_the_product_cites_only_its_own_documents() -> None:
     hits = []
-    for m, p in MODULES.items():
+    for p in MODULES.values():
         for i, line in enumerate(p.read_text().splitlines(), 1):
             if OUTSIDE_CITATION.search(line):
                 hits.append(f"{p.relative_to(PACKAGE.parent)}:{i}: {line.strip()}")

@@ -10,9 +10,11 @@ Conventions (docs/design.md §5.6): the closed loop of a vertex (or of a frozen 
 are returned *squared*, as in Theorem 3 (``||T||^2 < mu``).
 
 ``norms`` (H2 and H-infinity norms of the closed loops), ``periodic`` (every periodic
-closed-loop product and spectral radius), ``certificate`` (the certificate of one gain).
+closed-loop product and spectral radius), ``applied`` (the law as applied), ``certificate``
+(the certificate of one gain).
 """
 
+from robustgait.analysis.certify.applied import applied_gains, applied_spectral_radius
 from robustgait.analysis.certify.certificate import Certificate, certify
 from robustgait.analysis.certify.norms import (
     closed_loop,
@@ -33,7 +35,9 @@ from robustgait.analysis.certify.periodic import (
 
 __all__ = [
     "Certificate",
+    "applied_gains",
     "applied_periodic_spectral_radius",
+    "applied_spectral_radius",
     "certify",
     "closed_loop",
     "closed_loop_factors",
