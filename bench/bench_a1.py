@@ -125,7 +125,7 @@ def main() -> None:
     if prof is not None:
         prof.enable()
     try:  # load the compiled WBC kernels outside the timed run (after the speed work)
-        from robustgait.control.wbc_kernels import warm_up
+        from robustgait.control.wbc.kernels import warm_up
 
         warm_up()
     except ImportError:

@@ -1,4 +1,4 @@
-"""The compiled MPC sample path (issue 9) against the numpy code it replaces.
+"""The compiled MPC sample path against the numpy code it replaces.
 
 ``ConvexMPC.solve`` takes a compiled build and one plain daqp call for float64 input
 (:mod:`robustgait.control.mpc_kernels`); ``ConvexMPC.solve_general`` is the numpy build with
@@ -19,14 +19,15 @@ import pytest
 from robustgait.control import mpc_kernels
 from robustgait.control.mpc import ConvexMPC, MPCError
 from robustgait.control.robust_law import RobustLaw
+from robustgait.model.rotations import rpy_from_matrix
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, raibert_foothold_xy
 from robustgait.model.srb import NX, SRBParams
-from robustgait.sim.base_plan import srb_prediction_plan, srb_prediction_plan_numpy
+from robustgait.sim.base_plan import srb_prediction_plan
 from robustgait.sim.layered import LayeredConfig, LayeredLoop
-from robustgait.sim.measure import rpy_of_matrix
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene
 from tests.conftest import DEFAULT_SPEC
+from tests.reference.base_plan import srb_prediction_plan_numpy
 
 # The compiled build sums the matrix products left to right where numpy's BLAS may group and
 # fuse them differently: the same numbers up to a few ulps of the largest term.
@@ -139,7 +140,7 @@ def test_sample_path_readers_and_plan_match_numpy(a1_loop) -> None:
             [
                 data.subtree_com[meas.trunk] - np.array([*ref, 0.0]),
                 meas.com_velocity(data),
-                rpy_of_matrix(data.xmat[meas.trunk].reshape(3, 3)),
+                rpy_from_matrix(data.xmat[meas.trunk].reshape(3, 3)),
                 data.qvel[3:6],
             ]
         )

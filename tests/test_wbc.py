@@ -17,10 +17,9 @@ from robustgait.control.wbc import (
     WBCStatus,
     WBCTargets,
     WholeBodyController,
-    matrix_from_rpy,
-    rpy_from_matrix,
 )
-from robustgait.control.wbc_kernels import rotation_error as rotation_error_kernel
+from robustgait.model.rotations import matrix_from_rpy, rpy_from_matrix
+from robustgait.model.rotations import rotation_error as rotation_error_kernel
 from robustgait.sim.a1 import (
     LEGS,
     A1Params,

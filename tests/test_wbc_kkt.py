@@ -1,6 +1,6 @@
 """The WBC's certified KKT fast path against daqp on recorded WBC QPs (issue 9).
 
-The fast path (``_DaqpBackend``, :func:`robustgait.control.wbc_kernels.kkt_solve`) solves the
+The fast path (``_DaqpBackend``, :func:`robustgait.control.wbc.backends.kkt_solve`) solves the
 QP on the previous solve's working set and accepts the point only when the KKT conditions
 certify it optimal. Here the QPs of three closed-loop runs (standing; trotting on flat ground;
 trotting under an 80 N random force, which drives torque limits, normal-force bounds and
@@ -19,14 +19,14 @@ import numpy as np
 import pytest
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.control.wbc import (
+from robustgait.control.wbc import WBCStatus, WholeBodyController
+from robustgait.control.wbc.backends import (
     KKT_DUAL_TOL,
     KKT_EQ_TOL,
+    KKT_OK,
     KKT_PRIMAL_TOL,
-    WBCStatus,
-    WholeBodyController,
+    kkt_solve,
 )
-from robustgait.control.wbc_kernels import KKT_OK, kkt_solve
 from robustgait.model.schedule import TrotSchedule
 from robustgait.sim.a1 import load_model
 from robustgait.sim.disturbances import RandomForce

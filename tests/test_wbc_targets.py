@@ -2,7 +2,8 @@
 
 Same control means the same bits: the kernels repeat the scalar arithmetic of
 :func:`robustgait.control.swing.swing_point` and of the base plan's quadratic, so the
-comparisons here are exact. (The orientation error, ``wbc_kernels.rotation_error``, is checked
+comparisons here are exact. (The orientation error,
+``robustgait.model.rotations.rotation_error``, is checked
 against the log map in ``tests/test_wbc.py``.)
 """
 
@@ -10,9 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from robustgait.control.swing import swing_point
+from robustgait.control.swing import base_swing_targets, swing_point
 from robustgait.control.wbc import WBCTargets
-from robustgait.control.wbc_kernels import base_swing_targets
 
 
 def test_targets_kernel_is_the_python_arithmetic() -> None:

@@ -1,25 +1,25 @@
-"""Small dense linear algebra shared by the compiled MPC and WBC solves (issue 9).
+"""Small dense linear algebra shared by the compiled MPC and WBC solves.
 
 Both fast paths solve a symmetric positive definite system once per call: the MPC's
 unconstrained minimizer −H⁻¹g (:func:`robustgait.control.mpc_kernels.interior_solution`) and
 the Schur complement of the WBC's working-set KKT system
-(:func:`robustgait.control.wbc_kernels.kkt_solve`). Sizes are a few dozen, where a compiled
+(:func:`robustgait.control.wbc.backends.kkt_solve`). Sizes are a few dozen, where a compiled
 loop beats a LAPACK call's overhead; sums run in index order (the arithmetic the tests of both
-fast paths were written against). numba's on-disk cache keys a kernel on its own file only:
-after editing this module, delete ``robustgait/control/__pycache__/*.nb[ci]`` so that the
-kernels calling it are recompiled.
+fast paths were written against). The kernels calling these are compiled with them; an edit
+here moves every kernel to a fresh cache (:mod:`robustgait.jit`), so none keeps the old
+arithmetic.
 """
 
 from __future__ import annotations
 
 import math
 
-from numba import njit
+from robustgait.jit import kernel
 
 __all__ = ["cholesky_in_place", "cholesky_solve"]
 
 
-@njit(cache=True)
+@kernel
 def cholesky_in_place(L, m):
     """Overwrite the lower triangle of ``L[:m, :m]`` (a symmetric matrix's) with its Cholesky
     factor, L Lᵀ = A; False (L partly overwritten) if A is not positive definite."""
@@ -39,7 +39,7 @@ def cholesky_in_place(L, m):
     return True
 
 
-@njit(cache=True)
+@kernel
 def cholesky_solve(L, y):
     """y <- (L Lᵀ)⁻¹ y with L lower triangular (forward, then backward substitution)."""
     m = y.shape[0]

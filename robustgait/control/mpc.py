@@ -33,8 +33,9 @@ import numpy as np
 from robustgait.control import mpc_kernels
 from robustgait.control.qp import ACTIVE_TOL, Backend, QPResult, QPSolver
 from robustgait.model.invariance import reanchor
+from robustgait.model.rotations import rotation_z
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
-from robustgait.model.srb import NX, A_op, SRBParams, d_op, rotation_z
+from robustgait.model.srb import NX, A_op, SRBParams, d_op
 from robustgait.spec import GaitSpec
 
 N_PER_STEP = 6  # two stance legs x 3 force components

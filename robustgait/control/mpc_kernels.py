@@ -1,13 +1,14 @@
-"""Compiled MPC sample path (issue 9): the condensed QP build of eq. (5), the QP's outputs,
-Raibert footholds and the SRB one-sample prediction, for float64 input.
+"""Compiled MPC sample path: the condensed QP build of eq. (5), its interior solution and the
+QP's outputs, for float64 input.
 
 Profiling showed the numpy versions to cost 100–200 numpy calls per MPC sample, each 1–3 µs of
-call overhead for a handful of flops. These loops, compiled by numba (``cache=True``: compiled
-once per installation and reused), compute the same quantities with the same formulas, in the
-order of the numpy expressions they replace where that order is defined (elementwise
-arithmetic, sequential sums); matrix products are summed left to right, which can differ from
-BLAS in the last bit. The numpy code stays the general path (complex input, other QP backends)
-and ``tests/test_mpc_kernels.py`` checks every kernel against it.
+call overhead for a handful of flops. These loops, compiled by numba (:func:`robustgait.jit.
+kernel`: cached on disk, recompiled when a kernel module changes), compute the same
+quantities with the same formulas, in the order of the numpy expressions they replace where
+that order is defined (elementwise arithmetic, sequential sums); matrix products are summed
+left to right, which can differ from BLAS in the last bit. The numpy code stays the general
+path (complex input, other QP backends) and ``tests/test_mpc_fast.py`` checks every kernel
+against it (``tests/test_kernels.py`` lists the pairs).
 """
 
 from __future__ import annotations
@@ -15,34 +16,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from robustgait.control import robust_law
 from robustgait.control.dense_kernels import cholesky_in_place, cholesky_solve
+from robustgait.jit import kernel
+from robustgait.model.schedule import raibert_xy
 
-__all__ = [
-    "build_qp",
-    "interior_solution",
-    "qp_outputs",
-    "raibert_xy",
-    "read_state",
-    "robust_term",
-    "srb_prediction",
-    "warm_up",
-]
+__all__ = ["build_qp", "interior_solution", "qp_outputs", "warm_up"]
 
 
-@njit(cache=True)
-def raibert_xy(off, c, s, r0, r1, v0, v1, half_t, gain, v_des, out):  # fmt: skip
-    """Raibert foothold (x, y) of one leg into ``out`` (2,), as
-    :func:`robustgait.model.schedule.raibert_foothold`: ``off`` (2,) the leg's nominal offset,
-    ``c, s`` = cos, sin of the yaw, ``half_t`` = T_st / 2, ``gain`` = k_v."""
-    d0 = off[0] * c + off[1] * -s
-    d1 = off[0] * s + off[1] * c
-    out[0] = r0 + d0 + half_t * v0 + gain * (v0 - v_des)
-    out[1] = r1 + d1 + half_t * v1 + gain * (v1 - 0.0)
-
-
-@njit(cache=True)
+@kernel
 def build_qp(
     x_in, stance_in, km, reanchored, v_off, use_v, t_td, new_legs, slots, offsets, half_t,
     gain, v_des, Gi, H_L, g_L0, D, g_Lx, y_x, y_0, u0_idx, H, g,
@@ -148,7 +131,7 @@ def build_qp(
             g[ra] = g[ra] - acc
 
 
-@njit(cache=True)
+@kernel
 def interior_solution(H, g, G, h, lb, ub, L, U):  # fmt: skip
     """The unconstrained minimizer U = -H⁻¹ g (Cholesky, into ``U``), and whether it satisfies
     every inequality (``lb <= U <= ub``, ``G U <= h``). If it does, it is the QP's solution
@@ -176,7 +159,7 @@ def interior_solution(H, g, G, h, lb, ub, L, U):  # fmt: skip
     return True
 
 
-@njit(cache=True)
+@kernel
 def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
     """After a daqp solve: active bounds and rows (|multiplier| > tol, bounds first in
     ``lam``), the first input u0 (12,) in its legs' slots, and the smallest slack of every
@@ -199,147 +182,6 @@ def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
     return m, first
 
 
-@njit(cache=True)
-def robust_term(z, k, Z_star, position_feedback, S, use_S, Lambda_inv, K, mask, v_max, use_v_max,
-                weight, v):  # fmt: skip
-    """v = K Lambda_inv_k S (z - z*_k) masked to the stance legs of sample k, scaled down to
-    ``v_max`` and then multiplied by ``weight``
-    (:meth:`robustgait.control.robust_law.RobustLaw.__call__`), into ``v`` (12,)."""
-    M = mask.shape[0]
-    zs, Li, mk = Z_star[k % M], Lambda_inv[k % (Lambda_inv.shape[0] - 1)], mask[k % M]
-    n = zs.shape[0]
-    dz = np.empty(n)
-    for i in range(n):
-        dz[i] = z[i] - zs[i]
-    if not position_feedback:
-        dz[0:3] = 0.0
-    e = dz
-    if use_S:
-        e = np.empty(S.shape[0])
-        for r in range(S.shape[0]):
-            acc = 0.0
-            for c in range(n):
-                acc += S[r, c] * dz[c]
-            e[r] = acc
-    w = np.empty(Li.shape[0])
-    for r in range(Li.shape[0]):
-        acc = 0.0
-        for c in range(e.shape[0]):
-            acc += Li[r, c] * e[c]
-        w[r] = acc
-    peak = 0.0
-    for r in range(12):
-        acc = 0.0
-        for c in range(w.shape[0]):
-            acc += K[r, c] * w[c]
-        v[r] = acc * mk[r]
-        peak = max(peak, abs(v[r]))
-    if use_v_max and peak > v_max:
-        f = v_max / peak
-        for r in range(12):
-            v[r] = v[r] * f
-    for r in range(12):
-        v[r] = v[r] * weight
-
-
-@njit(cache=True)
-def read_state(com, xmat, qvel, jac, site_xpos, sites, legs, ref, x, feet, z):  # fmt: skip
-    """The MPC sample's measurement (:class:`robustgait.sim.measure.SRBMeasure`): x~ (12,)
-    = (r - r_ref, J_com qdot, roll-pitch-yaw of ``xmat`` (9,), qvel[3:6]) into ``x``, the feet
-    (4, 3) into ``feet`` and z = (x~, stance feet (x, y) - r_ref) (16,) into ``z``."""
-    x[0], x[1], x[2] = com[0] - ref[0], com[1] - ref[1], com[2]
-    for i in range(3):
-        acc = 0.0
-        for c in range(qvel.shape[0]):
-            acc += jac[i, c] * qvel[c]
-        x[3 + i] = acc
-    x[6] = math.atan2(xmat[7], xmat[8])
-    x[7] = math.asin(max(-1.0, min(1.0, -xmat[6])))
-    x[8] = math.atan2(xmat[3], xmat[0])
-    x[9], x[10], x[11] = qvel[3], qvel[4], qvel[5]
-    for leg in range(4):
-        for i in range(3):
-            feet[leg, i] = site_xpos[sites[leg], i]
-    z[0:12] = x
-    for j in range(2):
-        z[12 + 2 * j] = feet[legs[j], 0] - ref[0]
-        z[13 + 2 * j] = feet[legs[j], 1] - ref[1]
-
-
-@njit(cache=True)
-def _rates(a0, a1, w0, w1, w2, out):  # fmt: skip
-    """alpha_dot = T(alpha)^-1 omega (robustgait.model.srb.euler_rates)."""
-    cf, sf = math.cos(a0), math.sin(a0)
-    ct, tt = math.cos(a1), math.tan(a1)
-    out[0] = w0 + sf * tt * w1 + cf * tt * w2
-    out[1] = cf * w1 - sf * w2
-    out[2] = (sf * w1 + cf * w2) / ct
-
-
-@njit(cache=True)
-def srb_prediction(
-    mass, gravity, inertia, inertia_inv, ground_z, dt, x, r_abs, f_des, feet, contact, P0, P1,
-    P2,
-):  # fmt: skip
-    """Quadratic base plan of :func:`robustgait.sim.base_plan.srb_prediction_plan` into
-    ``P0``, ``P1``, ``P2`` (18,): SRB dynamics (eq. 1) under f_des from the measured state."""
-    r, p, yw = x[6], x[7], x[8]
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(yw), \
-        math.sin(yw)  # fmt: skip
-    R = np.empty((3, 3))
-    R[0, 0], R[0, 1], R[0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-    R[1, 0], R[1, 1], R[1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-    R[2, 0], R[2, 1], R[2, 2] = -sp, cp * sr, cp * cr
-    acc = np.empty(3)
-    for i in range(3):
-        a = f_des[0, i]
-        for leg in range(1, 4):
-            a += f_des[leg, i]
-        acc[i] = a / mass
-    acc[2] -= gravity
-    tau = np.zeros(3)
-    for leg in range(4):
-        if contact[leg]:
-            a0, a1 = feet[leg, 0] - r_abs[0], feet[leg, 1] - r_abs[1]
-            a2 = ground_z - r_abs[2]
-            f0, f1, f2 = f_des[leg, 0], f_des[leg, 1], f_des[leg, 2]
-            tau[0] += a1 * f2 - a2 * f1
-            tau[1] += a2 * f0 - a0 * f2
-            tau[2] += a0 * f1 - a1 * f0
-    om = x[9:12]
-    Iom = np.empty(3)
-    for i in range(3):
-        Iom[i] = inertia[i, 0] * om[0] + inertia[i, 1] * om[1] + inertia[i, 2] * om[2]
-    b = np.empty(3)  # R^T tau - omega x (I omega)
-    b[0] = (
-        R[0, 0] * tau[0] + R[1, 0] * tau[1] + R[2, 0] * tau[2] - (om[1] * Iom[2] - om[2] * Iom[1])
-    )
-    b[1] = (
-        R[0, 1] * tau[0] + R[1, 1] * tau[1] + R[2, 1] * tau[2] - (om[2] * Iom[0] - om[0] * Iom[2])
-    )
-    b[2] = (
-        R[0, 2] * tau[0] + R[1, 2] * tau[1] + R[2, 2] * tau[2] - (om[0] * Iom[1] - om[1] * Iom[0])
-    )
-    om_dot = np.empty(3)
-    for i in range(3):
-        om_dot[i] = inertia_inv[i, 0] * b[0] + inertia_inv[i, 1] * b[1] + inertia_inv[i, 2] * b[2]
-    a_d = np.empty(3)
-    _rates(x[6], x[7], om[0], om[1], om[2], a_d)
-    a_n = np.empty(3)
-    _rates(x[6] + a_d[0] * dt, x[7] + a_d[1] * dt, om[0] + om_dot[0] * dt, om[1] + om_dot[1] * dt,
-           om[2] + om_dot[2] * dt, a_n)  # fmt: skip
-    for i in range(3):
-        om_w = R[i, 0] * om[0] + R[i, 1] * om[1] + R[i, 2] * om[2]
-        omd_w = R[i, 0] * om_dot[0] + R[i, 1] * om_dot[1] + R[i, 2] * om_dot[2]
-        a_dd = (a_n[i] - a_d[i]) / dt
-        P0[i], P0[3 + i], P0[6 + i] = r_abs[i], x[3 + i], acc[i]
-        P0[9 + i], P0[12 + i], P0[15 + i] = x[6 + i], om_w, omd_w
-        P1[i], P1[3 + i], P1[6 + i] = x[3 + i], acc[i], 0.0
-        P1[9 + i], P1[12 + i], P1[15 + i] = a_d[i], omd_w, 0.0
-        P2[i], P2[3 + i], P2[6 + i] = 0.5 * acc[i], 0.0, 0.0
-        P2[9 + i], P2[12 + i], P2[15 + i] = 0.5 * a_dd, 0.0, 0.0
-
-
 def warm_up() -> None:
     """Compile (or load from numba's cache) every kernel, so that no timed step pays for it."""
     N, n = 2, 12
@@ -356,14 +198,5 @@ def warm_up() -> None:
                np.zeros(n, dtype=bool), np.zeros(8, dtype=bool), np.zeros(12))  # fmt: skip
     interior_solution(np.eye(n), np.zeros(n), np.zeros((8, n)), np.zeros(8), -np.ones(n),
                       np.ones(n), np.zeros((n, n)), np.zeros(n))  # fmt: skip
-    z16 = np.zeros(16)
-    robust_term(z16, 0, np.zeros((2, 16)), True, np.eye(2), False, np.zeros((2, 1, 16)),
-                np.zeros((12, 1)), np.ones((1, 12)), 1.0, True, 1.0, np.zeros(12))  # fmt: skip
-    read_state(np.zeros(3), np.eye(3).ravel(), np.zeros(18), np.zeros((3, 18)), np.zeros((5, 3)),
-               np.arange(4, dtype=np.int64), np.array([0, 3], dtype=np.int64), np.zeros(2),
-               np.zeros(12), np.zeros((4, 3)), z16)  # fmt: skip
-    P = np.zeros(18)
-    srb_prediction(1.0, 9.81, np.eye(3), np.eye(3), 0.0, 0.01, np.zeros(12), np.zeros(3),
-                   np.zeros((4, 3)), np.zeros((4, 3)), np.ones(4, dtype=bool), P, P.copy(),
-                   P.copy())  # fmt: skip
+    robust_law.warm_up()
     raibert_xy(np.zeros(2), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, np.zeros(2))

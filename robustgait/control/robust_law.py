@@ -6,7 +6,7 @@ used), in coordinates that move with the reference; ``S`` maps its error to the 
 the gain was synthesized in: the identity (the paper's law on the full state), or, for a
 re-anchored MPC, the translation-invariant coordinates of :mod:`robustgait.model.invariance`
 (no absolute position, footholds relative to the COM), so the term never pushes toward an
-absolute position (DESIGN trap 22). The term is phase-locked: k is the gait
+absolute position (``docs/design.md``, § Traps, 22). The term is phase-locked: k is the gait
 sample, ``Lambda_inv`` is indexed modulo the Floquet period and the orbit modulo M. It acts on
 stance legs only (trap 7) and, with ``v_max_N``, is scaled down (direction kept) where
 it would exceed that size: far from the orbit the linear gain does harm (trap 21); how it
@@ -21,7 +21,50 @@ from functools import cached_property
 
 import numpy as np
 
-from robustgait.control.mpc_kernels import robust_term
+from robustgait.jit import kernel
+
+
+@kernel
+def robust_term(z, k, Z_star, position_feedback, S, use_S, Lambda_inv, K, mask, v_max, use_v_max,
+                weight, v):  # fmt: skip
+    """Kernel of :meth:`RobustLaw.call_numpy` (eq. 22): v = K Lambda_inv_k S (z - z*_k) masked
+    to the stance legs of sample k, scaled down to ``v_max`` (with ``use_v_max``) and then
+    multiplied by ``weight``, into ``v`` (12,). ``S`` is used only with ``use_S``."""
+    M = mask.shape[0]
+    zs, Li, mk = Z_star[k % M], Lambda_inv[k % (Lambda_inv.shape[0] - 1)], mask[k % M]
+    n = zs.shape[0]
+    dz = np.empty(n)
+    for i in range(n):
+        dz[i] = z[i] - zs[i]
+    if not position_feedback:
+        dz[0:3] = 0.0
+    e = dz
+    if use_S:
+        e = np.empty(S.shape[0])
+        for r in range(S.shape[0]):
+            acc = 0.0
+            for c in range(n):
+                acc += S[r, c] * dz[c]
+            e[r] = acc
+    w = np.empty(Li.shape[0])
+    for r in range(Li.shape[0]):
+        acc = 0.0
+        for c in range(e.shape[0]):
+            acc += Li[r, c] * e[c]
+        w[r] = acc
+    peak = 0.0
+    for r in range(12):
+        acc = 0.0
+        for c in range(w.shape[0]):
+            acc += K[r, c] * w[c]
+        v[r] = acc * mk[r]
+        peak = max(peak, abs(v[r]))
+    if use_v_max and peak > v_max:
+        f = v_max / peak
+        for r in range(12):
+            v[r] = v[r] * f
+    for r in range(12):
+        v[r] = v[r] * weight
 
 
 @dataclass(frozen=True)
@@ -71,7 +114,7 @@ class RobustLaw:
 
     @cached_property
     def _compiled(self) -> tuple | None:
-        """Float64 C-ordered K, Lambda_inv and S for :func:`mpc_kernels.robust_term`, or None
+        """Float64 C-ordered K, Lambda_inv and S for :func:`robust_term`, or None
         (complex arrays: numpy only)."""
         arrays = [self.K, self.Lambda_inv, self.Z_star] + ([] if self.S is None else [self.S])
         if any(np.asarray(a).dtype.kind not in "fiub" for a in arrays):
@@ -82,7 +125,7 @@ class RobustLaw:
 
     def __call__(self, k: int, z: np.ndarray, weight: float = 1.0) -> np.ndarray:
         """v_k (12,) at state z, times ``weight`` (the loop's start-up ramp). Compiled
-        (:func:`~robustgait.control.mpc_kernels.robust_term`) for float64 input; otherwise,
+        (:func:`robust_term`) for float64 input; otherwise,
         and as its reference, :meth:`call_numpy`."""
         comp = self._compiled
         if comp is None or z.dtype != np.float64:
@@ -105,3 +148,10 @@ class RobustLaw:
             if peak > self.v_max_N:
                 v = v * (self.v_max_N / peak)  # keep the direction, limit the size (trap 21)
         return v
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) :func:`robust_term` for the types the law passes."""
+    z16 = np.zeros(16)
+    robust_term(z16, 0, np.zeros((2, 16)), True, np.eye(2), False, np.zeros((2, 1, 16)),
+                np.zeros((12, 1)), np.ones((1, 12)), 1.0, True, 1.0, np.zeros(12))  # fmt: skip

@@ -2,7 +2,7 @@
 
 A period of M samples holds two steps of M/2: the diagonal pair (FR, RL) stands during the
 first half, (FL, RR) during the second. Each stance pair is listed front leg first, so the
-two foothold "slots" of the linearized state (DESIGN.md trap 1) keep their meaning.
+two foothold "slots" of the linearized state (``docs/design.md``, § Traps, 1) keep their meaning.
 """
 
 from __future__ import annotations
@@ -12,7 +12,9 @@ from functools import cached_property
 
 import numpy as np
 
-from robustgait.model.srb import SRBParams, rotation_z
+from robustgait.jit import kernel
+from robustgait.model.rotations import rotation_z
+from robustgait.model.srb import SRBParams
 from robustgait.spec import GaitSpec
 
 PAIR_A = (0, 3)  # FR, RL
@@ -84,6 +86,21 @@ def raibert_foothold(
     return r_xy + d + 0.5 * sched.stance_time_s * v_xy + sched.raibert_gain_s * (v_xy - v_des)
 
 
+@kernel
+def raibert_xy(off, c, s, r0, r1, v0, v1, half_t, gain, v_des, out):  # fmt: skip
+    """Kernel of :func:`raibert_foothold` for one leg: the foothold (x, y) into ``out`` (2,).
+
+    ``off`` (2,) is the leg's nominal offset d_j, ``c, s`` = cos, sin of the yaw psi, ``r0,
+    r1`` and ``v0, v1`` the COM's position and velocity, ``half_t`` = T_st / 2, ``gain`` = k_v,
+    ``v_des`` the commanded forward speed. The rotation is written out term by term (numpy's
+    matrix product may round the last bit differently).
+    """
+    d0 = off[0] * c + off[1] * -s
+    d1 = off[0] * s + off[1] * c
+    out[0] = r0 + d0 + half_t * v0 + gain * (v0 - v_des)
+    out[1] = r1 + d1 + half_t * v1 + gain * (v1 - 0.0)
+
+
 def raibert_foothold_xy(
     params: SRBParams,
     sched: TrotSchedule,
@@ -95,16 +112,13 @@ def raibert_foothold_xy(
     cos_psi: float,
     sin_psi: float,
 ) -> tuple[float, float]:
-    """:func:`raibert_foothold` of one leg on Python floats (the layered loop's swing re-plan,
-    where numpy's per-call overhead exceeds the arithmetic): the same formula, term by term."""
-    o_x, o_y = params.foot_offsets_m[leg].tolist()
-    half_t, k_v = 0.5 * sched.stance_time_s, sched.raibert_gain_s
-    d_x = o_x * cos_psi + o_y * -sin_psi
-    d_y = o_x * sin_psi + o_y * cos_psi
-    return (
-        r_x + d_x + half_t * v_x + k_v * (v_x - sched.speed_mps),
-        r_y + d_y + half_t * v_y + k_v * (v_y - 0.0),
-    )
+    """:func:`raibert_xy` of one leg on floats (the layered loop's swing re-plan)."""
+    out = np.empty(2)
+    raibert_xy(
+        params.foot_offsets_m[leg], cos_psi, sin_psi, r_x, r_y, v_x, v_y,
+        0.5 * sched.stance_time_s, sched.raibert_gain_s, sched.speed_mps, out,
+    )  # fmt: skip
+    return float(out[0]), float(out[1])
 
 
 def reference_horizon(params: SRBParams, sched: TrotSchedule, n: int) -> np.ndarray:

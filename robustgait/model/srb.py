@@ -11,10 +11,13 @@ differentiation (exact to machine precision, no step-size trade-off).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from robustgait.jit import kernel
+from robustgait.model.rotations import rotation_z, rotation_zyx
 from robustgait.spec import GaitSpec
 
 NX = 12
@@ -46,35 +49,6 @@ class SRBParams:
         )
 
 
-def rotation_zyx(alpha: np.ndarray) -> np.ndarray:
-    """Rotation matrix R = R_z(yaw) R_y(pitch) R_x(roll), eq. (23)."""
-    phi, theta, psi = alpha[0], alpha[1], alpha[2]
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    return np.array(
-        [
-            [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
-            [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
-            [-st, ct * sf, ct * cf],
-        ]
-    )
-
-
-def rotation_z(psi: complex | float) -> np.ndarray:
-    c, s = np.cos(psi), np.sin(psi)
-    return np.array([[c, -s, 0.0 * c], [s, c, 0.0 * c], [0.0 * c, 0.0 * c, 1.0 + 0.0 * c]])
-
-
-def euler_rate_matrix(alpha: np.ndarray) -> np.ndarray:
-    """T(alpha) with omega = T(alpha) alpha_dot, eq. (24)."""
-    phi, theta = alpha[0], alpha[1]
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    z = 0.0 * cf
-    return np.array([[1.0 + z, z, -st], [z, cf, ct * sf], [z, -sf, cf * ct]])
-
-
 def hat(v: np.ndarray) -> np.ndarray:
     """Skew-symmetric matrix of a 3-vector (cross product v x .)."""
     z = 0.0 * v[0]
@@ -101,6 +75,17 @@ def euler_rates(alpha: np.ndarray, omega: np.ndarray) -> np.ndarray:
     return np.array([wx + sf * tt * wy + cf * tt * wz, cf * wy - sf * wz, (sf * wy + cf * wz) / ct])
 
 
+@kernel
+def euler_rates_into(a0, a1, w0, w1, w2, out):  # fmt: skip
+    """Kernel of :func:`euler_rates`: alpha_dot = T(alpha)^-1 omega of roll ``a0``, pitch
+    ``a1`` and omega = (w0, w1, w2) into ``out`` (3,)."""
+    cf, sf = math.cos(a0), math.sin(a0)
+    ct, tt = math.cos(a1), math.tan(a1)
+    out[0] = w0 + sf * tt * w1 + cf * tt * w2
+    out[1] = cf * w1 - sf * w2
+    out[2] = (sf * w1 + cf * w2) / ct
+
+
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (cheaper than np.cross for single vectors)."""
     return np.array(
@@ -120,7 +105,7 @@ def srb_rhs(
     The forces enter through ``f_sum`` = sum_j f_j + w (w acts at the COM, no moment),
     ``f_contact`` = sum_j f_j and ``pf_sum`` = sum_j p_j x f_j (world foot positions p_j), since
     tau_net = sum_j (p_j - r) x f_j = pf_sum - r x f_contact: the torque arm depends on the
-    COM position (trap 2 of DESIGN.md).
+    COM position (``docs/design.md``, § Traps, 2).
     """
     r, rd, alpha, omega = x[0:3], x[3:6], x[6:9], x[9:12]
     J, Jinv = params.inertia, params.inertia_inv

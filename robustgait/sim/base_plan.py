@@ -11,17 +11,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robustgait.control.mpc_kernels import srb_prediction
-from robustgait.control.wbc import matrix_from_rpy
-from robustgait.model.srb import SRBParams, cross3, euler_rates
+from robustgait.jit import kernel
+from robustgait.model.rotations import matrix_from_rpy, zyx_matrix_into
+from robustgait.model.srb import SRBParams, euler_rates_into
 
 __all__ = [
     "BasePlan",
     "orbit_plan",
     "plan",
     "reference_plan",
+    "srb_prediction",
     "srb_prediction_plan",
-    "srb_prediction_plan_numpy",
+    "warm_up",
 ]
 
 
@@ -53,6 +54,65 @@ def plan(
     return BasePlan(t0_s, P0, P1, P2)
 
 
+@kernel
+def srb_prediction(
+    mass, gravity, inertia, inertia_inv, ground_z, dt, x, r_abs, f_des, feet, contact, P0, P1,
+    P2,
+):  # fmt: skip
+    """Quadratic base plan of :func:`srb_prediction_plan` into
+    ``P0``, ``P1``, ``P2`` (18,): SRB dynamics (eq. 1) under f_des from the measured state."""
+    R = np.empty((3, 3))
+    zyx_matrix_into(x[6], x[7], x[8], R)
+    acc = np.empty(3)
+    for i in range(3):
+        a = f_des[0, i]
+        for leg in range(1, 4):
+            a += f_des[leg, i]
+        acc[i] = a / mass
+    acc[2] -= gravity
+    tau = np.zeros(3)
+    for leg in range(4):
+        if contact[leg]:
+            a0, a1 = feet[leg, 0] - r_abs[0], feet[leg, 1] - r_abs[1]
+            a2 = ground_z - r_abs[2]
+            f0, f1, f2 = f_des[leg, 0], f_des[leg, 1], f_des[leg, 2]
+            tau[0] += a1 * f2 - a2 * f1
+            tau[1] += a2 * f0 - a0 * f2
+            tau[2] += a0 * f1 - a1 * f0
+    om = x[9:12]
+    Iom = np.empty(3)
+    for i in range(3):
+        Iom[i] = inertia[i, 0] * om[0] + inertia[i, 1] * om[1] + inertia[i, 2] * om[2]
+    b = np.empty(3)  # R^T tau - omega x (I omega)
+    b[0] = (
+        R[0, 0] * tau[0] + R[1, 0] * tau[1] + R[2, 0] * tau[2] - (om[1] * Iom[2] - om[2] * Iom[1])
+    )
+    b[1] = (
+        R[0, 1] * tau[0] + R[1, 1] * tau[1] + R[2, 1] * tau[2] - (om[2] * Iom[0] - om[0] * Iom[2])
+    )
+    b[2] = (
+        R[0, 2] * tau[0] + R[1, 2] * tau[1] + R[2, 2] * tau[2] - (om[0] * Iom[1] - om[1] * Iom[0])
+    )
+    om_dot = np.empty(3)
+    for i in range(3):
+        om_dot[i] = inertia_inv[i, 0] * b[0] + inertia_inv[i, 1] * b[1] + inertia_inv[i, 2] * b[2]
+    a_d = np.empty(3)
+    euler_rates_into(x[6], x[7], om[0], om[1], om[2], a_d)
+    a_n = np.empty(3)
+    euler_rates_into(x[6] + a_d[0] * dt, x[7] + a_d[1] * dt, om[0] + om_dot[0] * dt,
+                     om[1] + om_dot[1] * dt, om[2] + om_dot[2] * dt, a_n)  # fmt: skip
+    for i in range(3):
+        om_w = R[i, 0] * om[0] + R[i, 1] * om[1] + R[i, 2] * om[2]
+        omd_w = R[i, 0] * om_dot[0] + R[i, 1] * om_dot[1] + R[i, 2] * om_dot[2]
+        a_dd = (a_n[i] - a_d[i]) / dt
+        P0[i], P0[3 + i], P0[6 + i] = r_abs[i], x[3 + i], acc[i]
+        P0[9 + i], P0[12 + i], P0[15 + i] = x[6 + i], om_w, omd_w
+        P1[i], P1[3 + i], P1[6 + i] = x[3 + i], acc[i], 0.0
+        P1[9 + i], P1[12 + i], P1[15 + i] = a_d[i], omd_w, 0.0
+        P2[i], P2[3 + i], P2[6 + i] = 0.5 * acc[i], 0.0, 0.0
+        P2[9 + i], P2[12 + i], P2[15 + i] = 0.5 * a_dd, 0.0, 0.0
+
+
 def srb_prediction_plan(
     p: SRBParams,
     ground_z_m: float,
@@ -65,43 +125,14 @@ def srb_prediction_plan(
     contact: np.ndarray,
 ) -> BasePlan:
     """``mpc_prediction``: the SRB dynamics (eq. 1) under f_des from the measured state, what
-    the MPC's model predicts for the sample, to second order in time. Compiled
-    (:func:`~robustgait.control.mpc_kernels.srb_prediction`, float64 input);
-    :func:`srb_prediction_plan_numpy` is the same in numpy."""
+    the MPC's model predicts for the sample, to second order in time
+    (:func:`srb_prediction`, float64 input)."""
     P0, P1, P2 = np.empty(18), np.empty(18), np.empty(18)
     srb_prediction(
         p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, ground_z_m, dt, x, r_abs, f_des, feet,
         contact, P0, P1, P2,
     )  # fmt: skip
     return BasePlan(t_s, P0, P1, P2)
-
-
-def srb_prediction_plan_numpy(
-    p: SRBParams,
-    ground_z_m: float,
-    dt: float,
-    t_s: float,
-    x: np.ndarray,
-    r_abs: np.ndarray,
-    f_des: np.ndarray,
-    feet: np.ndarray,
-    contact: np.ndarray,
-) -> BasePlan:
-    """``mpc_prediction``: the SRB dynamics (eq. 1) under f_des from the measured state, what
-    the MPC's model predicts for the sample, to second order in time."""
-    R = matrix_from_rpy(x[6:9])
-    acc = f_des.sum(axis=0) / p.mass_kg
-    acc[2] -= p.gravity_mps2
-    tau = np.zeros(3)
-    for leg in np.flatnonzero(contact):
-        arm = feet[leg] - r_abs
-        arm[2] = ground_z_m - r_abs[2]  # eq. (25): foot on the ground
-        tau += cross3(arm, f_des[leg])
-    om = x[9:12]
-    om_dot = p.inertia_inv @ (R.T @ tau - cross3(om, p.inertia @ om))
-    a_d = euler_rates(x[6:9], om)
-    a_dd = (euler_rates(x[6:9] + a_d * dt, om + om_dot * dt) - a_d) / dt
-    return plan(t_s, r_abs, x[3:6], acc, x[6:9], a_d, a_dd, R @ om, R @ om_dot)
 
 
 def orbit_plan(
@@ -124,3 +155,11 @@ def reference_plan(ref_xy: np.ndarray, z0_m: float, speed_mps: float, t_s: float
     rd0 = np.array([speed_mps, 0.0, 0.0])
     z = np.zeros(3)
     return plan(t_s, r0, rd0, z, z, z, z, z, z)
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) :func:`srb_prediction` for the loop's types."""
+    P = np.zeros(18)
+    srb_prediction(1.0, 9.81, np.eye(3), np.eye(3), 0.0, 0.01, np.zeros(12), np.zeros(3),
+                   np.zeros((4, 3)), np.zeros((4, 3)), np.ones(4, dtype=bool), P, P.copy(),
+                   P.copy())  # fmt: skip

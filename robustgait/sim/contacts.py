@@ -1,4 +1,4 @@
-"""One compiled pass over MuJoCo's contacts after ``mj_step2`` (issue 9).
+"""One compiled pass over MuJoCo's contacts after ``mj_step2``.
 
 At every 1 ms step the validation needs two things from the contact list: the ground-reaction
 forces on the four feet (the realized forces of the log, DESIGN trap 14: read after
@@ -20,7 +20,8 @@ Geom classes (one int per geom, :func:`geom_classes`): 0..3 the foot of leg ``LE
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from robustgait.jit import kernel
 
 __all__ = ["BLOCK", "CALF", "ROBOT", "WORLD", "geom_classes", "scan_contacts"]
 
@@ -48,7 +49,7 @@ _SIGNATURE = (
 )
 
 
-@njit(_SIGNATURE, cache=True)
+@kernel(_SIGNATURE)
 def scan_contacts(
     geom, efc_address, dim, frame, dist, pos, efc_force, site_xpos, classes, foot_sites,
     limits, f_out, touch,

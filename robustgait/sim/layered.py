@@ -38,9 +38,8 @@ import numpy as np
 
 from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
-from robustgait.control.swing import swing_point
+from robustgait.control.swing import base_swing_targets, swing_point
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
-from robustgait.control.wbc_kernels import base_swing_targets
 from robustgait.model.schedule import TrotSchedule, raibert_foothold_xy
 from robustgait.model.srb import SRBParams
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan

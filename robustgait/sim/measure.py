@@ -26,11 +26,13 @@ import math
 import mujoco
 import numpy as np
 
-from robustgait.control.mpc_kernels import read_state
+from robustgait.jit import kernel
 from robustgait.model.a1_names import LEGS, check_a1_names
+from robustgait.model.rotations import rpy_from_matrix, rpy_from_xmat
+from robustgait.sim import base_plan
 from robustgait.sim.contacts import geom_classes, scan_contacts
 
-__all__ = ["FALL_PENETRATION_TOL_M", "FOOT_ZONE_M", "SRBMeasure", "rpy_of_matrix"]
+__all__ = ["FALL_PENETRATION_TOL_M", "FOOT_ZONE_M", "SRBMeasure", "read_state"]
 
 # The fall criterion's tolerances (DESIGN trap 28), used by SRBMeasure.ground_touches:
 FALL_PENETRATION_TOL_M = 1e-3
@@ -43,15 +45,26 @@ the foot, whatever geom carries it: a model whose lower-calf capsule reaches the
 Menagerie's A1, soft feet sinking ~1 cm) stands on that capsule too, and is not falling."""
 
 
-def rpy_of_matrix(R: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (Z-Y-X, eq. 23) of R = R_z(yaw) R_y(pitch) R_x(roll)."""
-    return np.array(
-        [
-            math.atan2(R[2, 1], R[2, 2]),
-            math.asin(max(-1.0, min(1.0, -R[2, 0]))),
-            math.atan2(R[1, 0], R[0, 0]),
-        ]
-    )
+@kernel
+def read_state(com, xmat, qvel, jac, site_xpos, sites, legs, ref, x, feet, z):  # fmt: skip
+    """The MPC sample's measurement (:meth:`SRBMeasure.mpc_sample`, eq. 25): x~ (12,)
+    = (r - r_ref, J_com qdot, roll-pitch-yaw of ``xmat`` (9,), qvel[3:6]) into ``x``, the feet
+    (4, 3) into ``feet`` and z = (x~, stance feet (x, y) - r_ref) (16,) into ``z``."""
+    x[0], x[1], x[2] = com[0] - ref[0], com[1] - ref[1], com[2]
+    for i in range(3):
+        acc = 0.0
+        for c in range(qvel.shape[0]):
+            acc += jac[i, c] * qvel[c]
+        x[3 + i] = acc
+    rpy_from_xmat(xmat, x[6:9])
+    x[9], x[10], x[11] = qvel[3], qvel[4], qvel[5]
+    for leg in range(4):
+        for i in range(3):
+            feet[leg, i] = site_xpos[sites[leg], i]
+    z[0:12] = x
+    for j in range(2):
+        z[12 + 2 * j] = feet[legs[j], 0] - ref[0]
+        z[13 + 2 * j] = feet[legs[j], 1] - ref[1]
 
 
 class SRBMeasure:
@@ -110,6 +123,10 @@ class SRBMeasure:
         self._sites = np.array(self.foot_sites, dtype=np.int64)
         self._pairs: dict[tuple[int, int], np.ndarray] = {}
         self._views: tuple = ()  # (data, its arrays) of the last mpc_sample
+        # The kernels of an MPC sample's measurement side, compiled (or loaded from the
+        # cache) before any timed step: the state reader and the base plan's prediction.
+        warm_up()
+        base_plan.warm_up()
 
     # ------------------------------------------------------------------ state
     def com(self, data: mujoco.MjData) -> np.ndarray:
@@ -123,7 +140,7 @@ class SRBMeasure:
 
     def rpy(self, data: mujoco.MjData) -> np.ndarray:
         """Trunk roll, pitch, yaw (Z-Y-X), rad."""
-        return rpy_of_matrix(data.xmat[self.trunk].reshape(3, 3))
+        return rpy_from_matrix(data.xmat[self.trunk].reshape(3, 3))
 
     def srb_state(self, data: mujoco.MjData, ref_xy: np.ndarray) -> np.ndarray:
         """The MPC state x~ (12,) = (r - r_ref, rdot, alpha, omega_body), eq. (25).
@@ -136,10 +153,7 @@ class SRBMeasure:
         x[0:2] -= ref_xy
         mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, tr)
         np.matmul(self._jac_com, data.qvel, out=x[3:6])  # com_velocity
-        R = data.xmat[tr].tolist()  # rpy_of_matrix of the trunk's rotation, row-major
-        x[6] = math.atan2(R[7], R[8])
-        x[7] = math.asin(max(-1.0, min(1.0, -R[6])))
-        x[8] = math.atan2(R[3], R[0])
+        x[6:9] = rpy_from_matrix(data.xmat[tr].reshape(3, 3))
         x[9:12] = data.qvel[3:6]  # free joint: angular velocity in the body frame
         return x
 
@@ -147,7 +161,7 @@ class SRBMeasure:
         self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What an MPC sample reads, in one compiled pass
-        (:func:`~robustgait.control.mpc_kernels.read_state`): ``x`` = :meth:`srb_state`,
+        (:func:`read_state`): ``x`` = :meth:`srb_state`,
         ``feet`` = :meth:`feet` and ``z`` (16,) = (x, :meth:`footholds_xy` of ``legs``)."""
         v = self._views
         if not v or v[0] is not data:  # views of MjData's buffers, fixed for its lifetime
@@ -262,3 +276,10 @@ class SRBMeasure:
                 continue
             return g_robot, g_world, stumbles
         return -1, -1, stumbles
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) :func:`read_state` for the types the loop passes."""
+    read_state(np.zeros(3), np.eye(3).ravel(), np.zeros(18), np.zeros((3, 18)), np.zeros((5, 3)),
+               np.arange(4, dtype=np.int64), np.array([0, 3], dtype=np.int64), np.zeros(2),
+               np.zeros(12), np.zeros((4, 3)), np.zeros(16))  # fmt: skip

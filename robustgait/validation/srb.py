@@ -22,7 +22,8 @@ import numpy as np
 
 from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
-from robustgait.model.srb import NX, rotation_zyx
+from robustgait.model.rotations import rotation_zyx
+from robustgait.model.srb import NX
 from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec, Scenario
