@@ -32,6 +32,7 @@ import numpy as np
 
 from robustgait.control import mpc_kernels
 from robustgait.control.qp import ACTIVE_TOL, Backend, QPResult, QPSolver
+from robustgait.errors import UserError
 from robustgait.model.invariance import reanchor
 from robustgait.model.rotations import rotation_z
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
@@ -41,7 +42,7 @@ from robustgait.spec import GaitSpec
 N_PER_STEP = 6  # two stance legs x 3 force components
 
 
-class MPCError(RuntimeError):
+class MPCError(UserError, RuntimeError):
     """The MPC QP failed; the message names the sample, the solver status and a remedy."""
 
 
@@ -67,11 +68,6 @@ class QPData:
     def Su(self) -> np.ndarray:
         """S_u: predicted states X = S_x x_0 + S_u U + S_d, (N*12, 6N)."""
         return self.mpc._S_L + self.mpc._S_W @ self.W
-
-    @cached_property
-    def x_free(self) -> np.ndarray:
-        """S_x x_0 + S_d, predicted states with U = 0, (N*12,)."""
-        return self.mpc.Sx @ self.x0 + self.mpc.Sd
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import mujoco
 
+from robustgait.errors import UserError
+
 __all__ = ["JOINT_NAMES", "LEGS", "ModelNameError", "check_a1_names"]
 
 LEGS: tuple[str, str, str, str] = ("FR", "FL", "RR", "RL")
@@ -24,7 +26,7 @@ JOINT_NAMES: tuple[str, ...] = tuple(
 )
 
 
-class ModelNameError(ValueError):
+class ModelNameError(UserError, ValueError):
     """An A1 description lacks a name the stack looks up (the message names it)."""
 
 

@@ -108,14 +108,3 @@ class TemplateLoop:
         U = self.mpc.solve_at_active_set(data, qp)
         u = self.mpc.first_input(data, U) + self.stance_mask(k) * v
         return self.advance(k, z, u, w)
-
-    def simulate(self, z0: np.ndarray, k0: int, n_steps: int) -> tuple[np.ndarray, list]:
-        """Unperturbed closed loop for n_steps; returns states (n_steps+1, 16) and solutions."""
-        Z = np.zeros((n_steps + 1, z0.size))
-        Z[0] = z0
-        sols = []
-        for i in range(n_steps):
-            r = self.step(k0 + i, Z[i])
-            Z[i + 1] = r.z_next
-            sols.append(r.mpc)
-        return Z, sols
