@@ -6,7 +6,7 @@ that calls a kernel of another file (the MPC's and the WBC's solves call the Cho
 cached machine code, after the callee's file is edited. Here every kernel's cache lives in a
 folder named after a hash of the source of *all* kernel modules (every module of the package
 that imports this one), so an edit of any kernel module moves every kernel to a fresh, empty
-folder and each is recompiled on its first call (see ``docs/design.md``, § Compiled kernels).
+folder and each is recompiled on its first call (``docs/design.md``).
 
 numba reads ``numba.config.CACHE_DIR`` when a dispatcher enables caching, i.e. while the
 decorator runs (``UserProvidedCacheLocator``); :func:`kernel` sets it for that moment only,

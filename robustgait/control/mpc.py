@@ -7,10 +7,10 @@ are zero by construction). The predicted states are eliminated,
 per leg and sample, and simple bounds 0 <= f_z <= f_max.
 
 Foot vectors ``r_j = p_j - r`` are taken from the current COM (B_op from the current foot
-vectors, DESIGN.md §2); legs that touch down inside the horizon use the Raibert foothold
+vectors, ``docs/design.md``, § 2); legs that touch down inside the horizon use the Raibert foothold
 predicted from the current state.
 
-Speed (issue 9): everything that does not change within a gait sample is computed once. With
+Speed : everything that does not change within a gait sample is computed once. With
 ``B_op = [0; L; 0; W_j]`` (L = dt/m [I I] constant, W_j = dt I⁻¹ R_z(ψ)ᵀ hat(r_j) from yaw and
 footholds) and ``A_op^p B = B + p dt N_c B`` (N_c nilpotent), the condensed matrix splits as
 ``S_u = S_L + S_W blkdiag(W_j)`` with constant ``S_L``, ``S_W``, and the two parts never meet a
@@ -19,7 +19,7 @@ constant matrices; a build only forms the W blocks.
 
 All building blocks accept complex input (complex-step Jacobians, :mod:`analysis.jacobians`);
 :meth:`ConvexMPC.solve_at_active_set` re-solves the KKT system of a given active set in any
-dtype, which is how the exact Jacobian differentiates through the QP (DESIGN.md trap 4).
+dtype, which is how the exact Jacobian differentiates through the QP (``docs/design.md``, Trap 4).
 """
 
 from __future__ import annotations
@@ -172,7 +172,7 @@ class ConvexMPC:
         self._W_rows = (3 * np.arange(N)[:, None, None] + r).ravel()  # blkdiag positions
         self._W_cols = (N_PER_STEP * np.arange(N)[:, None, None] + c).ravel()
         # Footholds over the horizon: slots 0, 1 are the current stance legs, 2, 3 the other
-        # pair with Raibert footholds predicted at their touchdown time (DESIGN.md §2).
+        # pair with Raibert footholds predicted at their touchdown time (``docs/design.md``, § 2).
         self._slots, self._t_td, self._new_legs = [], [], []
         for k in range(self.sched.M):
             now, other = self.sched.stance_legs(k), self.sched.stance_legs(k + self.sched.half)

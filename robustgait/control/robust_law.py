@@ -6,7 +6,7 @@ used), in coordinates that move with the reference; ``S`` maps its error to the 
 the gain was synthesized in: the identity (the paper's law on the full state), or, for a
 re-anchored MPC, the translation-invariant coordinates of :mod:`robustgait.model.invariance`
 (no absolute position, footholds relative to the COM), so the term never pushes toward an
-absolute position (``docs/design.md``, § Traps, 22). The term is phase-locked: k is the gait
+absolute position (``docs/design.md``, Trap 22). The term is phase-locked: k is the gait
 sample, ``Lambda_inv`` is indexed modulo the Floquet period and the orbit modulo M. It acts on
 stance legs only (trap 7) and, with ``v_max_N``, is scaled down (direction kept) where
 it would exceed that size: far from the orbit the linear gain does harm (trap 21); how it

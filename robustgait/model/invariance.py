@@ -17,8 +17,9 @@ linearization then satisfies ``A_k T = T`` (two multipliers exactly 1, neutral) 
 
 ``S A_k = A^{red}_k S`` with ``A^{red}_k = S A_k R`` for any right inverse ``R`` of ``S``
 (:func:`reduce_linearization`). A robust law ``v = K Λinv_k S (z - z*_k)`` designed on the
-reduced system never feeds back absolute position or absolute footholds (DESIGN trap 22), and
-its certificate on the reduced system is the certificate of the law as applied (trap 23).
+reduced system never feeds back absolute position or absolute footholds (``docs/design.md``,
+Trap 22), and its certificate on the reduced system is the certificate of the law as applied
+(Trap 23).
 """
 
 from __future__ import annotations

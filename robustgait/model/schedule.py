@@ -2,7 +2,7 @@
 
 A period of M samples holds two steps of M/2: the diagonal pair (FR, RL) stands during the
 first half, (FL, RR) during the second. Each stance pair is listed front leg first, so the
-two foothold "slots" of the linearized state (``docs/design.md``, § Traps, 1) keep their meaning.
+two foothold "slots" of the linearized state (``docs/design.md``, Trap 1) keep their meaning.
 """
 
 from __future__ import annotations

@@ -105,7 +105,7 @@ def srb_rhs(
     The forces enter through ``f_sum`` = sum_j f_j + w (w acts at the COM, no moment),
     ``f_contact`` = sum_j f_j and ``pf_sum`` = sum_j p_j x f_j (world foot positions p_j), since
     tau_net = sum_j (p_j - r) x f_j = pf_sum - r x f_contact: the torque arm depends on the
-    COM position (``docs/design.md``, § Traps, 2).
+    COM position (``docs/design.md``, Trap 2).
     """
     r, rd, alpha, omega = x[0:3], x[3:6], x[6:9], x[9:12]
     J, Jinv = params.inertia, params.inertia_inv

@@ -1,11 +1,11 @@
 """One compiled pass over MuJoCo's contacts after ``mj_step2``.
 
 At every 1 ms step the validation needs two things from the contact list: the ground-reaction
-forces on the four feet (the realized forces of the log, DESIGN trap 14: read after
-``mj_step2``) and the fall criterion's non-foot touches (DESIGN trap 28). In Python the two
-were separate loops over the contacts, each with a ``mj_contactForce`` call and a small matrix
-product per contact (≈ 45 µs per step together, about 3 bare ``mj_step``); here they are one
-numba loop over arrays MuJoCo already holds.
+forces on the four feet (the realized forces of the log, ``docs/design.md``, Trap 14: read
+after ``mj_step2``) and the fall criterion's non-foot touches (``docs/design.md``, Trap 28). In
+Python the two were separate loops over the contacts, each with a ``mj_contactForce`` call and
+a small matrix product per contact (≈ 45 µs per step together, about 3 bare ``mj_step``); here
+they are one numba loop over arrays MuJoCo already holds.
 
 With elliptic friction cones (the project's model, facts §7) ``mj_contactForce`` is a copy of
 the contact's ``efc_force`` rows (normal, then tangents, in the contact frame); this kernel

@@ -15,7 +15,7 @@ horizontal components of ``r_ref`` subtracted (the template's convention, the re
 with the commanded speed and ``z`` stays absolute).
 
 All readers expect current kinematics: call them after ``mj_step1`` (or ``mj_forward``),
-before ``mj_step2`` (DESIGN trap 14). Contact forces are the exception: read them after
+before ``mj_step2`` (``docs/design.md``, Trap 14). Contact forces are the exception: read them after
 ``mj_step2``.
 """
 
@@ -34,7 +34,7 @@ from robustgait.sim.contacts import geom_classes, scan_contacts
 
 __all__ = ["FALL_PENETRATION_TOL_M", "FOOT_ZONE_M", "SRBMeasure", "read_state"]
 
-# The fall criterion's tolerances (DESIGN trap 28), used by SRBMeasure.ground_touches:
+# The fall criterion's tolerances (``docs/design.md``, Trap 28), used by SRBMeasure.ground_touches:
 FALL_PENETRATION_TOL_M = 1e-3
 """A non-foot contact counts only when its geoms interpenetrate by more than this
 (``contact.dist < -tol``): contacts MuJoCo creates inside a geom margin (dist >= 0) or a

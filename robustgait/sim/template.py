@@ -2,7 +2,7 @@
 
 The loop runs in coordinates that move with the reference: the reference COM sits at the
 horizontal origin at every sample, so the closed loop is M-periodic. Its state is augmented
-with the footholds of the two stance legs (DESIGN.md trap 1):
+with the footholds of the two stance legs (``docs/design.md``, Trap 1):
 
     z = col(x~ (12), p_front (2), p_rear (2))   (n = 16)
 

@@ -23,7 +23,7 @@ where the accelerations are affine in (τ, f) through eq. (31) solved for q̈,
 the base orientation (rotation-vector error of the trunk frame, world axes; targets given as
 roll, pitch, yaw, Z-Y-X) and the swing-foot positions (foot-sphere centres, world).
 
-Timing (``docs/design.md``, § Traps, 14): call :meth:`WholeBodyController.step` between
+Timing (``docs/design.md``, Trap 14): call :meth:`WholeBodyController.step` between
 ``mj_step1`` and ``mj_step2`` (or use :meth:`WholeBodyController.advance`), and read contact
 forces after ``mj_step2``.
 
@@ -289,7 +289,7 @@ class WholeBodyController:
             mujoco.mj_jacDot(m, data, jac_dot, None, point, calf)
         # Base position (rows 0:3; COM or the trunk origin, set up with the pattern) and
         # orientation (rows 3:6): world angular velocity ω = R ω_body, so ω̇ = R ω̇_body and
-        # J̇q̇ = 0 (``docs/design.md``, § Traps, 15).
+        # J̇q̇ = 0 (``docs/design.md``, Trap 15).
         J = pat.J
         if self._com:
             mujoco.mj_jacSubtreeCom(m, data, pat.J_base, self._trunk)
@@ -379,7 +379,7 @@ class WholeBodyController:
         return tuple(a.copy() for a in (pat.H, pat.g, pat.A)) + (bu, bl, b._sense.copy())
 
     def advance(self, data: mujoco.MjData, targets: WBCTargets) -> WBCOutput:
-        """One simulation step with the WBC in the loop (``docs/design.md``, § Traps, 14).
+        """One simulation step with the WBC in the loop (``docs/design.md``, Trap 14).
 
         ``mj_step1`` (kinematics, D, F of the current state), :meth:`step`, write ``ctrl``,
         ``mj_step2`` (constraint forces, integration). Contact forces read afterwards belong to
