@@ -38,8 +38,8 @@ import numpy as np
 
 from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
+from robustgait.control.swing import base_swing_targets
 from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyController
-from robustgait.control.wbc_kernels import base_swing_targets
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
 from robustgait.sim.layered.config import LayeredConfig, LayeredConfigError, LoopSettings
