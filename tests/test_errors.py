@@ -10,10 +10,7 @@ import robustgait
 from robustgait.errors import UserError
 
 #: Exception classes that are not the user's to fix, each with the reason.
-INTERNAL: dict[str, str] = {
-    "robustgait.analysis.lmi.LMIError": "malformed arrays passed to the LMI library function "
-    "synthesize (a programming error: the synth stage builds its input from checked artifacts)",
-}
+INTERNAL: dict[str, str] = {}
 
 
 def _exception_classes() -> dict[str, type[BaseException]]:
