@@ -35,7 +35,9 @@ LAYERS: list[list[str]] = [
 NO_SPEC_UNITS = ("robustgait.model", "robustgait.control", "robustgait.sim", "robustgait.analysis")
 MAX_LINES = 500
 # What a user of the project cannot open: files outside the repository, or a tracker.
-OUTSIDE_CITATION = re.compile(r"(?<!docs/)\b(?:DESIGN|STYLE)\.md|\.\./shared|(?i:\bbrief:|\bissues? \d+)")
+OUTSIDE_CITATION = re.compile(
+    r"(?<!docs/)\b(?:DESIGN|STYLE)\.md|\.\./shared|(?i:\bbrief:|\bissues? \d+)"
+)
 
 
 def _module_name(path: Path) -> str:
