@@ -34,11 +34,11 @@ import daqp
 import mujoco
 import numpy as np
 
+from robustgait.assemble import layered_config, layered_loop
 from robustgait.control.robust_law import RobustLaw
 from robustgait.sim.timing import COMPONENTS, bare_step_times_s
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene, run_a1_trial
-from robustgait.validation.a1_config import layered_config_from_spec, layered_loop_from_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
@@ -52,18 +52,18 @@ def normal_law(spec, out_dir: Path | None) -> RobustLaw:
 
         return load_laws(spec, out_dir, ("normal",))[0]["normal"]
     from robustgait.analysis.orbit import find_orbit
-    from robustgait.sim.template import TemplateLoop
+    from robustgait.assemble import orbit_settings, template_loop
 
-    loop = TemplateLoop(spec)
-    return RobustLaw.zero(find_orbit(loop).Z, loop.sched.contact_table())
+    loop = template_loop(spec)
+    return RobustLaw.zero(find_orbit(loop, orbit_settings(spec)).Z, loop.sched.contact_table())
 
 
 def record(spec, law, scenario, config, seconds: float):
     """States, controls, MPC inputs and WBC QPs of the same (deterministic) run, per sample."""
-    from robustgait.sim.disturbances import make_disturbance
+    from robustgait.assemble import disturbance
 
     model = build_scene(scenario)
-    loop = layered_loop_from_spec(spec, law, model, make_disturbance(scenario, None), config)
+    loop = layered_loop(spec, law, model, disturbance(scenario, None), config)
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     states, ctrls, mpc_in, wbc_qp = [], [], [], []
     for _ in range(round(seconds / loop.h)):
@@ -135,7 +135,7 @@ def main() -> None:
     cpu_s = time.thread_time() - cpu0
     if prof is not None:
         prof.disable()
-    config = layered_config_from_spec(spec)
+    config = layered_config(spec)
     model, loop, states, ctrls, mpc_in, wbc_qp = record(
         spec, law, scenario, config, args.state_seconds
     )

@@ -29,19 +29,18 @@ SPEC = ROOT / "gaits" / "trot_0p5.toml"
 
 def bench_mpc(repeats: int = 20) -> None:
     from robustgait.analysis.orbit import find_orbit
-    from robustgait.control.mpc import ConvexMPC
+    from robustgait.assemble import convex_mpc, orbit_settings, template_loop
     from robustgait.control.qp import BACKENDS
     from robustgait.model.srb import NX
-    from robustgait.sim.template import TemplateLoop
     from robustgait.spec import load_spec
 
     spec = load_spec(SPEC)
-    loop = TemplateLoop(spec)
-    orbit = find_orbit(loop)
+    loop = template_loop(spec)
+    orbit = find_orbit(loop, orbit_settings(spec))
     print("MPC build + solve on the 60 orbit states x", repeats, "(microseconds)")
     print(f"  {'backend':10s} {'median':>8s} {'p99':>8s} {'build':>8s} {'qp only':>8s}")
     for backend in BACKENDS:
-        mpc = ConvexMPC(loop.params, loop.sched, spec, backend)
+        mpc = convex_mpc(spec, backend)
         total, build, qp = [], [], []
         for _ in range(repeats):
             for k in range(loop.M):

@@ -19,16 +19,17 @@ def spec() -> GaitSpec:
 
 @pytest.fixture(scope="session")
 def loop(spec):
-    from robustgait.sim.template import TemplateLoop
+    from robustgait.assemble import template_loop
 
-    return TemplateLoop(spec)
+    return template_loop(spec)
 
 
 @pytest.fixture(scope="session")
-def orbit(loop):
+def orbit(spec, loop):
     from robustgait.analysis.orbit import find_orbit
+    from robustgait.assemble import orbit_settings
 
-    return find_orbit(loop)
+    return find_orbit(loop, orbit_settings(spec))
 
 
 @pytest.fixture(scope="session")

@@ -17,9 +17,9 @@ import pytest
 from scipy.stats import binomtest
 from typer.testing import CliRunner
 
+from robustgait.assemble import disturbance
 from robustgait.cli import app
 from robustgait.pipeline import load_laws
-from robustgait.sim.disturbances import make_disturbance
 from robustgait.spec import Scenario
 from robustgait.validation.campaign import Plan, run_campaign
 from robustgait.validation.executors import DaskExecutor, ProcessExecutor
@@ -70,12 +70,12 @@ def test_survival_curve_counts_survivors_to_the_end() -> None:
 # ----------------------------------------------------------------------------- fair start
 def test_forces_start_after_the_robust_law_is_on() -> None:
     sc = Scenario(kind="random_force", max_N=50.0, duration_s=4.0, seed=2)
-    gated, free = make_disturbance(sc, law_on_s=1.5), make_disturbance(sc)
+    gated, free = disturbance(sc, law_on_s=1.5), disturbance(sc)
     assert not any(gated(t).any() for t in np.arange(0.0, 1.5, 1e-3))
     for t in (1.5, 2.0, 3.7):
         np.testing.assert_array_equal(gated(t), free(t))
     assert free(0.5).any()
-    forced = make_disturbance(sc.model_copy(update={"force_start_s": 0.0}), law_on_s=1.5)
+    forced = disturbance(sc.model_copy(update={"force_start_s": 0.0}), law_on_s=1.5)
     np.testing.assert_array_equal(forced(0.5), free(0.5))
 
 

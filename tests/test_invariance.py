@@ -18,10 +18,10 @@ from robustgait.analysis.certify import (
 from robustgait.analysis.jacobians import exact_linearization
 from robustgait.analysis.orbit import find_orbit
 from robustgait.artifacts import read_artifact
+from robustgait.assemble import orbit_settings, template_loop
 from robustgait.model import invariance
 from robustgait.model.srb import NX
 from robustgait.pipeline import load_laws
-from robustgait.sim.template import TemplateLoop
 from robustgait.spec import load_spec
 from tests.conftest import DEFAULT_SPEC
 
@@ -42,12 +42,12 @@ def ra_spec():
 
 @pytest.fixture(scope="module")
 def ra_loop(ra_spec):
-    return TemplateLoop(ra_spec)
+    return template_loop(ra_spec)
 
 
 @pytest.fixture(scope="module")
-def ra_orbit(ra_loop):
-    return find_orbit(ra_loop)
+def ra_orbit(ra_spec, ra_loop):
+    return find_orbit(ra_loop, orbit_settings(ra_spec))
 
 
 @pytest.fixture(scope="module")

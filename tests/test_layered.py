@@ -10,15 +10,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from robustgait.assemble import disturbance, layered_loop, loop_settings
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.swing import swing_curve, swing_point
 from robustgait.plots.a1 import a1_plots
-from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.layered import LayeredConfig, LayeredConfigError, LoopSettings
 from robustgait.sim.video import VideoError, ViewerError, check_video_writer, open_viewer
 from robustgait.spec import Scenario, SpecError, load_spec
 from robustgait.validation.a1 import A1TrialError, build_scene, run_a1_trial
-from robustgait.validation.a1_config import layered_loop_from_spec, loop_settings_from_spec
 from robustgait.validation.metrics import force_transmission
 from tests.conftest import DEFAULT_SPEC
 
@@ -93,10 +92,10 @@ def test_same_seed_same_trajectory(spec, law) -> None:
     b = run_a1_trial(spec, sc, law)
     for key in ("com", "q_joint", "f_des", "f_real", "tau", "w"):
         np.testing.assert_array_equal(a.data[key], b.data[key], err_msg=key)
-    c = run_a1_trial(spec, sc.model_copy(update={"seed": 4}), law)
+    c = run_a1_trial(spec, Scenario.model_validate({**sc.model_dump(), "seed": 4}), law)
     assert not np.array_equal(a.data["w"], c.data["w"])
     calls: list[float] = []
-    quiet = run_a1_trial(spec, sc, law, peak_N=0.0, progress=calls.append)  # override: no force
+    quiet = run_a1_trial(spec, Scenario(duration_s=DETERMINISM_S), law, progress=calls.append)
     assert not quiet.data["w"].any()
     assert calls == sorted(calls) and calls[-1] == 1.0
 
@@ -112,7 +111,7 @@ def test_push_survives_and_matches_force_log(spec, law) -> None:
     impulse = float((w[:-1, 1] * dt_rows).sum())
     expected = 2.0 / math.pi * PUSH["peak_N"] * (PUSH["end_s"] - PUSH["start_s"])
     assert impulse == pytest.approx(expected, rel=IMPULSE_RTOL)
-    push = make_disturbance(sc)
+    push = disturbance(sc)
     inside = (t > PUSH["start_s"] + 0.05) & (t < PUSH["end_s"] - 0.05)
     np.testing.assert_allclose(w[inside, 1], [push(s)[1] for s in t[inside]], atol=0.5)
     # Lateral momentum balance of the whole robot: m dv_y = (sum_feet f_y + w_y) dt.
@@ -128,7 +127,7 @@ def test_push_survives_and_matches_force_log(spec, law) -> None:
 
 def test_disturbance_is_a_pure_force_at_the_com(spec, law) -> None:
     sc = Scenario(**PUSH)
-    loop = layered_loop_from_spec(
+    loop = layered_loop(
         spec, law, build_scene(sc), lambda _t: np.array([3.0, -40.0, 7.0])
     )
     loop.tick_begin()
@@ -197,8 +196,6 @@ def test_bad_scenarios_are_refused(fields, word: str) -> None:
 
 def test_bad_trial_arguments(spec, law, tmp_path, monkeypatch) -> None:
     flat = spec.scenario("flat")
-    with pytest.raises(A1TrialError, match="peak_N"):
-        run_a1_trial(spec, flat, law, peak_N=-5.0)
     with pytest.raises(A1TrialError, match="duration_s"):
         run_a1_trial(spec, flat, law, duration_s=0.0)
     short = RobustLaw.zero(law.Z_star[:31], law.contact[:30])
@@ -259,10 +256,10 @@ def test_video_renders_frames_offscreen(spec, law, tmp_path, monkeypatch) -> Non
 
 
 def test_diagnostics_off_skips_the_probe_and_qacc(spec, law) -> None:
-    on = layered_loop_from_spec(
+    on = layered_loop(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()
     )
-    off = layered_loop_from_spec(
+    off = layered_loop(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig(diagnostics=False)
     )
     for _ in range(200):
@@ -280,7 +277,7 @@ def test_measured_foot_forces_are_the_contact_sum(spec, law) -> None:
     """SRBMeasure.foot_forces (vectorized) against robustgait.sim.a1.foot_forces_world."""
     from robustgait.sim.a1 import foot_forces_world
 
-    loop = layered_loop_from_spec(
+    loop = layered_loop(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()
     )
     for _ in range(300):
@@ -311,10 +308,10 @@ def test_position_reference_is_the_one_reanchoring_switch(
     """One switch: ``reanchored`` re-anchors the MPC (both plants), ``touchdown`` the A1 loop's
     reference at every touchdown with the MPC absolute; ``absolute`` neither."""
     spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={mode}"])
-    assert loop_settings_from_spec(spec) == LoopSettings(
+    assert loop_settings(spec) == LoopSettings(
         reanchor_at_touchdown=at_touchdown, swing_apex_m=spec.wbc.swing_apex_m
     )
-    loop = layered_loop_from_spec(
+    loop = layered_loop(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig(diagnostics=False)
     )
     assert loop.mpc.reanchored is mpc_reanchored

@@ -23,7 +23,7 @@ LAYERS: list[list[str]] = [
     ["robustgait.control"],
     ["robustgait.sim"],
     ["robustgait.analysis"],
-    ["robustgait.artifacts"],
+    ["robustgait.artifacts", "robustgait.assemble"],
     ["robustgait.plots"],
     ["robustgait.validation"],
     ["robustgait.stages"],

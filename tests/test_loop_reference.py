@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robustgait.assemble import trot_schedule
 from robustgait.control.robust_law import RobustLaw
-from robustgait.model.schedule import TrotSchedule
 from robustgait.sim.layered import LayeredConfig
 
 DATA = Path(__file__).parent / "data"
@@ -42,7 +42,7 @@ def test_first_second_matches_the_reference(spec, ref, which, diagnostics) -> No
     """Diagnostics off (campaigns) or on (single runs): the control is the same."""
     mk = _maker()
     Z = ref["Z"]
-    contact = TrotSchedule.from_spec(spec).contact_table()
+    contact = trot_schedule(spec).contact_table()
     if which == "normal":
         law = RobustLaw.zero(Z, contact)
         config = LayeredConfig(diagnostics=diagnostics)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robustgait.analysis.jacobians import paper_mpc_gain
-from robustgait.control.mpc import ConvexMPC
+from robustgait.assemble import convex_mpc
 from robustgait.control.qp import BACKENDS, QPSolver
 from robustgait.model.srb import NX, B_op_leg
 
@@ -16,8 +16,8 @@ RTOL_BUILD = 1e-12  # the same sums in another order (structured build vs dense 
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_backends_agree_on_orbit_states(loop, orbit, backend):
-    mpc = ConvexMPC(loop.params, loop.sched, loop.spec, backend)
+def test_backends_agree_on_orbit_states(spec, loop, orbit, backend):
+    mpc = convex_mpc(spec, backend)
     for k in (0, 17, 31, 59):
         x, st = orbit.Z[k, :NX], orbit.Z[k, NX:].reshape(2, 2)
         ref = loop.mpc.solve(k, x, st)

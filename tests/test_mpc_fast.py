@@ -16,17 +16,17 @@ import math
 import numpy as np
 import pytest
 
+from robustgait.assemble import convex_mpc, layered_loop, trot_schedule
 from robustgait.control import mpc_kernels
-from robustgait.control.mpc import ConvexMPC, MPCError
+from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
 from robustgait.model.rotations import rpy_from_matrix
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, raibert_foothold_xy
-from robustgait.model.srb import NX, SRBParams
+from robustgait.model.srb import NX
 from robustgait.sim.base_plan import srb_prediction_plan
 from robustgait.sim.layered import LayeredConfig
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene
-from robustgait.validation.a1_config import layered_loop_from_spec
 from tests.conftest import DEFAULT_SPEC
 from tests.reference.base_plan import srb_prediction_plan_numpy
 
@@ -52,7 +52,7 @@ def _states(orbit, rng):
 @pytest.mark.parametrize("reference", ["absolute", "reanchored"])
 def test_fast_solve_is_the_general_solve(orbit, reference) -> None:
     spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={reference}"])
-    mpc = ConvexMPC(SRBParams.from_spec(spec), TrotSchedule.from_spec(spec), spec)
+    mpc = convex_mpc(spec)
     assert mpc.fast
     rng = np.random.default_rng(SEED)
     n_active = 0
@@ -97,8 +97,8 @@ def test_complex_input_takes_the_general_path(loop, orbit) -> None:
     assert data.H.dtype == complex and abs(data.H.imag).max() > 0
 
 
-def test_qp_failure_is_the_same_mpc_error(loop, orbit, monkeypatch) -> None:
-    mpc = ConvexMPC(loop.params, loop.sched, loop.spec)
+def test_qp_failure_is_the_same_mpc_error(spec, loop, orbit, monkeypatch) -> None:
+    mpc = convex_mpc(spec)
     monkeypatch.setattr(mpc_kernels, "interior_solution", lambda *a: False)  # daqp's turn
     monkeypatch.setattr(mpc, "_daqp_solve", lambda *a: (np.zeros(42), 0.0, -1, {}))
     with pytest.raises(MPCError, match="sample 4 with status 'daqp_exitflag_-1'.*feasible"):
@@ -120,8 +120,8 @@ def test_raibert_on_floats_is_raibert(loop) -> None:
 @pytest.fixture(scope="module")
 def a1_loop(spec, orbit):
     """A layered loop on flat ground, about to start (standing up and first steps)."""
-    law = RobustLaw.zero(orbit.Z, TrotSchedule.from_spec(spec).contact_table())
-    return layered_loop_from_spec(
+    law = RobustLaw.zero(orbit.Z, trot_schedule(spec).contact_table())
+    return layered_loop(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()
     )
 

@@ -8,8 +8,8 @@ import pytest
 from robustgait.analysis.certify import periodic_product
 from robustgait.analysis.jacobians import foothold_lift, paper_linearization
 from robustgait.analysis.orbit import OrbitError, find_orbit, period_map
+from robustgait.assemble import orbit_settings, template_loop
 from robustgait.model.srb import NX
-from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec
 
 RTOL_PERIOD_MAP = 1e-5  # product of step Jacobians vs FD of the period map
@@ -76,4 +76,4 @@ def test_foot_placement_that_fights_tracking_is_refused():
         {"name": "bad", "gait": {"raibert_gain_s": 0.6}, "orbit": {"max_periods": 60}}
     )
     with pytest.raises(OrbitError, match="orbit|diverged"):
-        find_orbit(TemplateLoop(spec))
+        find_orbit(template_loop(spec), orbit_settings(spec))

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from robustgait.analysis.jacobians import complex_step_jacobian
-from robustgait.model.srb import A_op, B_op_leg, E_op, SRBParams, srb_rhs, srb_step
+from robustgait.assemble import srb_params
+from robustgait.model.srb import A_op, B_op_leg, E_op, srb_rhs, srb_step
 
 RTOL_FD = 1e-6  # central differences with step 1e-6 on O(1) quantities: error ~1e-10
 RTOL_CS = 1e-10  # complex step vs central differences: limited by the differences
@@ -34,7 +35,7 @@ def _feet():
 
 def test_input_matrix_of_eq25_matches_nonlinear_dynamics(spec):
     """At roll = pitch = 0, omega = 0, d(rhs)/du of eq. (1) equals B_op/dt of eq. (25)."""
-    p = SRBParams.from_spec(spec)
+    p = srb_params(spec)
     x, feet = _state(), _feet()
 
     def rhs_u(u):
@@ -50,7 +51,7 @@ def test_input_matrix_of_eq25_matches_nonlinear_dynamics(spec):
 def test_state_matrix_of_eq25_and_the_term_it_drops(spec):
     """d(rhs)/dx has the identity blocks of A_op, plus the COM-position dependence of the
     torque that eq. (30) ignores (DESIGN.md trap 2)."""
-    p = SRBParams.from_spec(spec)
+    p = srb_params(spec)
     feet = _feet()
     f = np.tile([0.0, 0.0, 61.0], 4).reshape(4, 3)
 
@@ -66,7 +67,7 @@ def test_state_matrix_of_eq25_and_the_term_it_drops(spec):
 
 
 def test_disturbance_enters_as_a_force_on_the_com(spec):
-    p = SRBParams.from_spec(spec)
+    p = srb_params(spec)
     x, feet, u = _state(), _feet(), np.zeros(12)
     # the plant is affine in w at fixed x, u: a large step (N) has no truncation error
     J = _fd(lambda w: srb_step(p, x, u, w, feet, 0.00625, 4), np.zeros(3), h=1e-2)
@@ -77,7 +78,7 @@ def test_disturbance_enters_as_a_force_on_the_com(spec):
 
 
 def test_complex_step_matches_central_differences_through_rk4(spec):
-    p = SRBParams.from_spec(spec)
+    p = srb_params(spec)
     feet = _feet()
     u = np.tile([3.0, -2.0, 61.0], 4)
     x0 = _state() + 0.05 * np.random.default_rng(0).standard_normal(12)

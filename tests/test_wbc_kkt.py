@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from robustgait.assemble import layered_loop, trot_schedule
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.wbc import WBCStatus, WholeBodyController
 from robustgait.control.wbc.backends import (
@@ -27,12 +28,10 @@ from robustgait.control.wbc.backends import (
     KKT_PRIMAL_TOL,
     kkt_solve,
 )
-from robustgait.model.schedule import TrotSchedule
 from robustgait.sim.a1 import load_model
 from robustgait.sim.disturbances import RandomForce
 from robustgait.sim.layered import LayeredConfig
 from robustgait.validation.a1 import build_scene
-from robustgait.validation.a1_config import layered_loop_from_spec
 
 DATA = Path(__file__).parent / "data"
 # Accepted points against daqp (its primal tolerance is 1e-6). Measured: <= 4e-12 with no
@@ -47,8 +46,8 @@ TOL = np.array([KKT_PRIMAL_TOL, KKT_DUAL_TOL, KKT_EQ_TOL])
 
 def _loop_qps(spec, seconds: float, force: RandomForce | None) -> list[tuple[np.ndarray, ...]]:
     Z = np.load(DATA / "loop_reference.npz")["Z"]
-    law = RobustLaw.zero(Z, TrotSchedule.from_spec(spec).contact_table())
-    loop = layered_loop_from_spec(
+    law = RobustLaw.zero(Z, trot_schedule(spec).contact_table())
+    loop = layered_loop(
         spec, law, build_scene(spec.scenario("flat")), force, LayeredConfig(diagnostics=False)
     )
     out = []

@@ -113,9 +113,20 @@ def _restart(loop: TemplateLoop, x: np.ndarray) -> np.ndarray:
     return x
 
 
-def find_orbit(loop: TemplateLoop, progress: Callable[[str], None] | None = None) -> Orbit:
+@dataclass(frozen=True)
+class OrbitSettings:
+    """How the orbit is searched for (Assumption 1) and when it is accepted."""
+
+    max_periods: int  # periods of plain simulation at most
+    settle_tol: float  # switch to Newton shooting below this period-to-period change
+    period_residual_tol: float  # required ||P(x) - x||_inf
+    newton_iters: int  # Newton shooting iterations at most
+
+
+def find_orbit(
+    loop: TemplateLoop, o: OrbitSettings, progress: Callable[[str], None] | None = None
+) -> Orbit:
     """Simulate to the periodic orbit, refine by Newton shooting, check Assumption 2."""
-    o = loop.spec.orbit
     say = progress or (lambda _msg: None)
     free = _free_rows(loop)
     x = loop.initial_state()[:NX]

@@ -37,7 +37,6 @@ from robustgait.model.invariance import reanchor
 from robustgait.model.rotations import rotation_z
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
 from robustgait.model.srb import NX, A_op, SRBParams, d_op
-from robustgait.spec import GaitSpec
 
 N_PER_STEP = 6  # two stance legs x 3 force components
 
@@ -86,6 +85,20 @@ class MPCSolution:
         return cls(u0=u0, U=qp.x, qp=qp, margin_N=margin_N, first_active=first)
 
 
+@dataclass(frozen=True)
+class MPCSettings:
+    """The weights, horizon and constraints of the QP of eq. (5)."""
+
+    horizon: int  # N, samples
+    Q_diag: tuple[float, ...]  # diag(Q_r, Q_rdot, Q_alpha, Q_omega), 12 entries
+    P_scale: float  # terminal weight P = P_scale Q
+    R_diag: tuple[float, ...]  # diag(R), 12 entries, 1/N^2
+    friction_mu: float  # of the linearized cone |f_x|, |f_y| <= mu/sqrt(2) f_z
+    f_max_N: float  # 0 <= f_z <= f_max_N
+    qp_solver: Backend = "daqp"
+    reanchored: bool = False  # x, y reference re-anchored to the COM at every sample
+
+
 class ConvexMPC:
     """The nominal MPC law pi(k, x) of eq. (5)."""
 
@@ -93,17 +106,16 @@ class ConvexMPC:
         self,
         params: SRBParams,
         sched: TrotSchedule,
-        spec: GaitSpec,
+        m: MPCSettings,
         backend: Backend | None = None,
     ) -> None:
-        m = spec.mpc
         self.params, self.sched = params, sched
         self.N = m.horizon
         self.dt = sched.dt_s
         self.mu_c = m.friction_mu / np.sqrt(2.0)
         self.f_max = m.f_max_N
         self.solver = QPSolver(backend or m.qp_solver)
-        self.reanchored = m.position_reference == "reanchored"
+        self.reanchored = m.reanchored
         N = self.N
         Q = np.asarray(m.Q_diag)
         self.q_bar = np.concatenate([np.tile(Q, N - 1), m.P_scale * Q])

@@ -15,7 +15,6 @@ import numpy as np
 from robustgait.jit import kernel
 from robustgait.model.rotations import rotation_z
 from robustgait.model.srb import SRBParams
-from robustgait.spec import GaitSpec
 
 PAIR_A = (0, 3)  # FR, RL
 PAIR_B = (1, 2)  # FL, RR
@@ -29,11 +28,6 @@ class TrotSchedule:
     dt_s: float
     speed_mps: float
     raibert_gain_s: float
-
-    @classmethod
-    def from_spec(cls, spec: GaitSpec) -> TrotSchedule:
-        g = spec.gait
-        return cls(g.period_samples, g.dt_s, g.speed_mps, g.raibert_gain_s)
 
     @property
     def half(self) -> int:

@@ -18,7 +18,6 @@ import numpy as np
 
 from robustgait.jit import kernel
 from robustgait.model.rotations import rotation_z, rotation_zyx
-from robustgait.spec import GaitSpec
 
 NX = 12
 NU = 12
@@ -36,17 +35,6 @@ class SRBParams:
     com_height_m: float
     foot_offsets_m: np.ndarray  # (4, 2) nominal foot (x, y) relative to the COM, body axes
 
-    @classmethod
-    def from_spec(cls, spec: GaitSpec) -> SRBParams:
-        J = np.asarray(spec.robot.inertia_kgm2, dtype=float)
-        return cls(
-            mass_kg=spec.robot.mass_kg,
-            inertia=J,
-            inertia_inv=np.linalg.inv(J),
-            gravity_mps2=spec.robot.gravity_mps2,
-            com_height_m=spec.robot.com_height_m,
-            foot_offsets_m=np.asarray(spec.robot.foot_offsets_m, dtype=float),
-        )
 
 
 def hat(v: np.ndarray) -> np.ndarray:

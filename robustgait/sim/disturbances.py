@@ -1,7 +1,7 @@
 """External forces on the COM for the validation scenarios (both plants).
 
-A disturbance is a callable ``force(t_s) -> (3,) N`` in world axes, built from a
-:class:`~robustgait.spec.Scenario` by :func:`make_disturbance`. Random forces are drawn from a
+A disturbance is a callable ``force(t_s) -> (3,) N`` in world axes (a scenario of the spec
+becomes one in :func:`robustgait.assemble.disturbance`). Random forces are drawn from a
 seeded generator on a fixed 1 ms grid, so the same seed gives the same force on any plant.
 """
 
@@ -12,11 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robustgait.spec import Scenario
-
 Disturbance = Callable[[float], np.ndarray]
 RANDOM_GRID_S = 1e-3
-_AXIS = {"x": 0, "y": 1}
+AXIS = {"x": 0, "y": 1}  # the push axis names of a scenario
 
 
 @dataclass(frozen=True)
@@ -81,29 +79,3 @@ class Gated:
         if t_s < self.start_s:
             return np.zeros(3)
         return self.force(t_s)
-
-
-def force_start_s(sc: Scenario, law_on_s: float) -> float:
-    """When the scenario's force may start: ``sc.force_start_s``, or by default ``law_on_s``,
-    the time from which every controller is fully on."""
-    return law_on_s if sc.force_start_s is None else sc.force_start_s
-
-
-def make_disturbance(
-    sc: Scenario, peak_N: float | None = None, law_on_s: float = 0.0
-) -> Disturbance:
-    """The scenario's force; ``peak_N`` overrides the push peak or the random magnitude.
-
-    ``law_on_s`` is when the plant's robust law is fully on (the A1: ``a1.law_start_s`` +
-    ``a1.law_ramp_s``; the template: 0); no force acts before :func:`force_start_s`.
-    """
-    if sc.kind == "push":
-        peak = sc.peak_N if peak_N is None else peak_N
-        force: Disturbance = HalfSinePush(_AXIS[sc.axis], peak, sc.start_s, sc.end_s)
-    elif sc.kind == "random_force":
-        mag = sc.max_N if peak_N is None else peak_N
-        force = RandomForce(mag, sc.correlation_time_s, sc.duration_s, sc.seed)
-    else:
-        return NoForce()
-    start = force_start_s(sc, law_on_s)
-    return force if start <= 0.0 else Gated(force, start)

@@ -20,10 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from robustgait.control.mpc import ConvexMPC, MPCSolution
-from robustgait.control.qp import Backend, QPResult
+from robustgait.control.qp import QPResult
 from robustgait.model.schedule import TrotSchedule, raibert_foothold
 from robustgait.model.srb import NX, SRBParams, srb_step
-from robustgait.spec import GaitSpec
 
 N_AUG = NX + 4
 
@@ -38,12 +37,11 @@ class StepResult:
 class TemplateLoop:
     """Nonlinear SRB + MPC + Raibert foot placement, one sample at a time."""
 
-    def __init__(self, spec: GaitSpec, backend: Backend | None = None) -> None:
-        self.spec = spec
-        self.params = SRBParams.from_spec(spec)
-        self.sched = TrotSchedule.from_spec(spec)
-        self.mpc = ConvexMPC(self.params, self.sched, spec, backend)
-        self.substeps = spec.plant.rk4_substeps
+    def __init__(self, mpc: ConvexMPC, rk4_substeps: int) -> None:
+        self.params: SRBParams = mpc.params
+        self.sched: TrotSchedule = mpc.sched
+        self.mpc = mpc
+        self.substeps = rk4_substeps
         self.M = self.sched.M
 
     # ------------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ import numpy as np
 
 from robustgait.analysis.orbit import Orbit, find_orbit
 from robustgait.artifacts import Artifact, Group
+from robustgait.assemble import orbit_settings, template_loop
 from robustgait.model.schedule import raibert_foothold, reference_state
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
@@ -51,8 +52,8 @@ def foot_vectors(loop: TemplateLoop, orbit: Orbit) -> np.ndarray:
 
 
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
-    loop = TemplateLoop(spec)
-    orbit = find_orbit(loop, progress)
+    loop = template_loop(spec)
+    orbit = find_orbit(loop, orbit_settings(spec), progress)
     M = loop.M
     X = absolute_states(loop, orbit.Z)
     g = Group()
@@ -77,7 +78,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         "observed_contraction": orbit.observed_contraction,
         "periods_simulated": orbit.periods_simulated,
         "qp_solver": loop.mpc.solver.backend,
-        "position_reference": loop.spec.mpc.position_reference,
+        "position_reference": spec.mpc.position_reference,
         "state_layout": "r(3), rdot(3), alpha=roll,pitch,yaw(3), omega body(3)",
         "z_aug_layout": "x with r_xy relative to the reference (12), p_front(2), p_rear(2)",
     }

@@ -14,6 +14,7 @@ from robustgait.analysis.certify import periodic_product, spectral_radius
 from robustgait.analysis.jacobians import exact_linearization, foothold_lift, paper_linearization
 from robustgait.analysis.orbit import period_map
 from robustgait.artifacts import Artifact, Group
+from robustgait.assemble import template_loop
 from robustgait.errors import UserError
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
@@ -44,7 +45,7 @@ def period_map_fd(loop: TemplateLoop, x0: np.ndarray, h: float) -> np.ndarray:
 
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
     gait = upstream["gait"]
-    loop = TemplateLoop(spec)
+    loop = template_loop(spec)
     Z, _U, sols = period_map(loop, gait["z_aug"][0, :NX])
     drift = float(np.abs(Z - gait["z_aug"]).max())
     if drift > ORBIT_DRIFT_TOL:

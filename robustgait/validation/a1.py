@@ -32,17 +32,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robustgait.assemble import disturbance, layered_config, layered_loop
 from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
 from robustgait.errors import UserError
 from robustgait.model.a1_names import LEGS
 from robustgait.sim.a1 import Payload, load_scene
-from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.layered import LayeredConfig, LayeredLoop
 from robustgait.sim.terrain import BlockTerrain
 from robustgait.sim.timing import LoopTimer
 from robustgait.spec import GaitSpec, Scenario
-from robustgait.validation.a1_config import layered_config_from_spec, layered_loop_from_spec
 from robustgait.validation.a1_log import Recorder, assemble_log
 from robustgait.validation.trial import Outcome, TrialLog
 
@@ -91,7 +90,6 @@ def run_a1_trial(
     scenario: Scenario,
     law: RobustLaw,
     *,
-    peak_N: float | None = None,
     video: Path | None = None,
     viewer: bool = False,
     progress: Callable[[float], None] | None = None,
@@ -109,8 +107,6 @@ def run_a1_trial(
         Disturbance, payload and terrain (``spec.scenario(name)``).
     law : RobustLaw
         The robust term of eq. (22), phase-locked to the gait clock.
-    peak_N : float, optional
-        Overrides the push peak or the random-force magnitude.
     video : Path, optional
         Write an mp4 (offscreen EGL rendering, 30 fps) of the run here.
     viewer : bool
@@ -143,8 +139,6 @@ def run_a1_trial(
         per component, :mod:`robustgait.sim.timing`), ``wbc_fallbacks``,
         ``force_transmission*`` (slopes, trap 20), ``f_des_gap_rms_N`` and more.
     """
-    if peak_N is not None and not (math.isfinite(peak_N) and peak_N >= 0):
-        raise A1TrialError(f"peak_N must be a finite force >= 0 N (got {peak_N})")
     T = scenario.duration_s if duration_s is None else duration_s
     if not (math.isfinite(T) and T > 0):
         raise A1TrialError(f"duration_s must be > 0 s (got {T})")
@@ -160,9 +154,9 @@ def run_a1_trial(
         open_viewer_fn = open_viewer
     model = build_scene(scenario, model_path)
     if config is None:
-        config = layered_config_from_spec(spec)
-    force = make_disturbance(scenario, peak_N, config.law_start_s + config.law_ramp_s)
-    loop = layered_loop_from_spec(spec, law, model, force, config)
+        config = layered_config(spec)
+    force = disturbance(scenario, config.law_start_s + config.law_ramp_s)
+    loop = layered_loop(spec, law, model, force, config)
     if video is not None:
         recorder_video = VideoRecorder(model, Path(video))
     if viewer:

@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from robustgait.artifacts import Group
-from robustgait.sim.disturbances import force_start_s
+from robustgait.assemble import force_start_s
 from robustgait.validation.laws import SYNTHESIZED
 from robustgait.validation.runner import TrialRecord, magnitude_field, reason_category
 from robustgait.validation.stats import failure_tally, paired_counts, success, survival_curve

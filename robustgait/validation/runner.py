@@ -216,12 +216,12 @@ def run_trial(task: TrialTask) -> TrialRecord:
         simulated = float(log.attrs["duration_s"])
         law_on_s = 0.0
     else:
+        from robustgait.assemble import layered_config
         from robustgait.validation.a1 import run_a1_trial
-        from robustgait.validation.a1_config import layered_config_from_spec
 
         # A campaign keeps outcomes only: the per-tick diagnostics (WBC q̈, no-slip residual,
         # transmission probe) change no control (tests/test_layered.py) and are off here.
-        config = replace(layered_config_from_spec(spec), diagnostics=False)
+        config = replace(layered_config(spec), diagnostics=False)
         log = run_a1_trial(spec, sc, task.law, model_path=task.model_path, config=config)
         t, com = log.data["t"], log.data["com"]
         simulated = float(log.attrs["simulated_s"])

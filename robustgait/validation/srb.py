@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from robustgait.assemble import disturbance, template_loop
 from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
 from robustgait.model.rotations import rotation_zyx
 from robustgait.model.srb import NX
-from robustgait.sim.disturbances import make_disturbance
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.metrics import recovery_time_s
@@ -60,22 +60,21 @@ def run_srb_trial(
     law: RobustLaw,
     z0: np.ndarray,
     *,
-    peak_N: float | None = None,
     loop: TemplateLoop | None = None,
 ) -> TrialLog:
     """One closed-loop run of the template with ``law`` (K = 0: the normal MPC).
 
-    ``z0`` is the orbit's augmented state at k = 0 (``gait.h5`` ``z_aug[0]``), ``peak_N``
-    overrides the scenario's push peak or random-force magnitude (sweeps, campaigns).
+    ``z0`` is the orbit's augmented state at k = 0 (``gait.h5`` ``z_aug[0]``). The scenario
+    is the trial's whole disturbance (campaigns and sweeps resolve their magnitude into it).
     ``mpc.position_reference = "touchdown"`` is refused (the A1 loop's mode; the template has
     no touchdown re-anchoring).
     """
     check_plant_reference(spec, "srb")
-    loop = loop or TemplateLoop(spec)
+    loop = loop or template_loop(spec)
     mode = spec.validation.feedback
     dt, M = loop.sched.dt_s, loop.M
     n_steps = int(round(scenario.duration_s / dt))
-    force = make_disturbance(scenario, peak_N)
+    force = disturbance(scenario)
     Z = np.full((n_steps + 1, z0.size), np.nan)
     U = np.zeros((n_steps, 12))
     V = np.zeros((n_steps, 12))

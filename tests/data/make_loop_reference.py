@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from robustgait.assemble import layered_loop
 from robustgait.control.robust_law import RobustLaw
 from robustgait.sim.layered import LayeredConfig
 from robustgait.spec import GaitSpec, load_spec
 from robustgait.validation.a1 import build_scene
-from robustgait.validation.a1_config import layered_loop_from_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
@@ -48,7 +48,7 @@ def random_law(Z: np.ndarray, contact: np.ndarray, v_max_N: float) -> RobustLaw:
 
 def run(spec: GaitSpec, law: RobustLaw, config: LayeredConfig) -> tuple[np.ndarray, np.ndarray]:
     """qpos every EVERY ms (after each step) and f_des per MPC sample over SECONDS."""
-    loop = layered_loop_from_spec(spec, law, build_scene(spec.scenario("flat")), config=config)
+    loop = layered_loop(spec, law, build_scene(spec.scenario("flat")), config=config)
     qpos, f_des = [], []
     for i in range(round(SECONDS / loop.h)):
         loop.tick()
@@ -61,11 +61,11 @@ def run(spec: GaitSpec, law: RobustLaw, config: LayeredConfig) -> tuple[np.ndarr
 
 def main() -> None:
     from robustgait.analysis.orbit import find_orbit
-    from robustgait.sim.template import TemplateLoop
+    from robustgait.assemble import orbit_settings, template_loop
 
     spec = load_spec(SPEC)
-    tl = TemplateLoop(spec)
-    Z = find_orbit(tl).Z
+    tl = template_loop(spec)
+    Z = find_orbit(tl, orbit_settings(spec)).Z
     contact = tl.sched.contact_table()
     normal = RobustLaw.zero(Z, contact)
     robust = random_law(Z, contact, spec.validation.v_max_N)
