@@ -95,7 +95,9 @@ def test_same_seed_same_trajectory(spec, law) -> None:
     c = run_a1_trial(spec, Scenario.model_validate({**sc.model_dump(), "seed": 4}), law)
     assert not np.array_equal(a.data["w"], c.data["w"])
     calls: list[float] = []
-    quiet = run_a1_trial(spec, Scenario(duration_s=DETERMINISM_S), law, progress=calls.append)
+    quiet = run_a1_trial(
+        spec, Scenario(kind="none", duration_s=DETERMINISM_S), law, progress=calls.append
+    )
     assert not quiet.data["w"].any()
     assert calls == sorted(calls) and calls[-1] == 1.0
 
