@@ -1,4 +1,4 @@
-"""Campaign throughput on this machine (issue 8), printed by `make bench`.
+"""Campaign throughput on this machine, printed by `make bench`.
 
 Runs a small paired A1 campaign (random forces, the process pool over every core), and
 reports the throughput as simulated seconds per wall second summed over all workers, and

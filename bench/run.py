@@ -6,7 +6,7 @@
    Target: <= 30 s on the 2-core machine, excluding installation.
 3. `bench_wbc.py`: the WBC alone, standing.
 4. `bench_a1.py`: the full-order loop on flat ground with campaign logging, per component, as
-   ratios to a bare mj_step and to plain daqp calls in the same run (issue 9).
+   ratios to a bare mj_step and to plain daqp calls in the same run.
 5. `bench_campaign.py`: campaign throughput and the estimated wall time of Fig. 6.
 
 The machine is shared and noisy: read medians and ratios from one run.

@@ -1,4 +1,4 @@
-"""Atomic writes and checked reads of artifacts (DESIGN.md §4)."""
+"""Atomic writes and checked reads of artifacts (docs/design.md §6)."""
 
 from __future__ import annotations
 

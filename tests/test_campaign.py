@@ -1,4 +1,4 @@
-"""Campaigns (issue 8): statistics, kill -9 and resume, determinism across executors (process
+"""Campaigns: statistics, kill -9 and resume, determinism across executors (process
 pool and a real Dask LocalCluster), bad input, and the fair start of forces."""
 
 from __future__ import annotations
@@ -248,7 +248,7 @@ def test_a_lost_worker_is_retried_and_counted_once(tmp_path, kind: str) -> None:
 
 
 def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) -> None:
-    """Campaigns keep outcomes only: the runner turns the opt-in diagnostics off (issue 9)
+    """Campaigns keep outcomes only: the runner turns the opt-in diagnostics off
     even where the spec leaves them on for single runs."""
     import robustgait.validation.a1 as a1
     from robustgait.control.robust_law import RobustLaw

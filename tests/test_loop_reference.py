@@ -20,7 +20,7 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.sim.layered import LayeredConfig
 
 DATA = Path(__file__).parent / "data"
-TRAJ_ATOL = 1e-9  # brief: trajectories agree to 1e-9 over the first simulated second (m, rad)
+TRAJ_ATOL = 1e-9  # trajectories agree to 1e-9 over the first simulated second (m, rad)
 F_DES_ATOL_N = 1e-9 * 100.0  # the same relative agreement on forces of ~100 N
 
 

@@ -50,7 +50,7 @@ def test_input_matrix_of_eq25_matches_nonlinear_dynamics(spec):
 
 def test_state_matrix_of_eq25_and_the_term_it_drops(spec):
     """d(rhs)/dx has the identity blocks of A_op, plus the COM-position dependence of the
-    torque that eq. (30) ignores (DESIGN.md trap 2)."""
+    torque that eq. (30) ignores (docs/design.md §3 trap 2)."""
     p = srb_params(spec)
     feet = _feet()
     f = np.tile([0.0, 0.0, 61.0], 4).reshape(4, 3)

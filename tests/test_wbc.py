@@ -29,8 +29,8 @@ from robustgait.sim.a1 import (
     load_model,
 )
 
-STAND_S = 2.0  # brief: hold the robot for 2 s
-HEIGHT_TOL_M = 0.01  # brief: base height within 1 cm
+STAND_S = 2.0  # hold the robot for 2 s
+HEIGHT_TOL_M = 0.01  # base height within 1 cm
 TAU_TOL_NM = 1e-6  # DAQP primal tolerance (1e-6) on the simple torque bounds
 CONE_TOL_N = 1e-6  # same tolerance on the friction-pyramid rows
 NOSLIP_TOL = 1e-8  # m/s²; equality rows of an active-set solve hold to round-off (seen 3e-14)

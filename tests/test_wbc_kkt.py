@@ -1,4 +1,4 @@
-"""The WBC's certified KKT fast path against daqp on recorded WBC QPs (issue 9).
+"""The WBC's certified KKT fast path against daqp on recorded WBC QPs.
 
 The fast path (``_DaqpBackend``, :func:`robustgait.control.wbc.backends.kkt_solve`) solves the
 QP on the previous solve's working set and accepts the point only when the KKT conditions

@@ -1,4 +1,4 @@
-"""The WBC's compiled targets and packed records (issue 9) equal the Python they replace.
+"""The WBC's compiled targets and packed records equal the Python they replace.
 
 Same control means the same bits: the kernels repeat the scalar arithmetic of
 :func:`robustgait.control.swing.swing_point` and of the base plan's quadratic, so the
