@@ -14,28 +14,9 @@ import pytest
 from robustgait.sim.a1 import load_model
 from robustgait.sim.measure import SRBMeasure
 from robustgait.sim.terrain import BlockTerrain
+from tests.reference.contacts import tumbling_states
 
 FORCE_ATOL_N = 1e-9  # the same three products per contact, summed in another order
-
-
-def _tumbling_states(
-    model: mujoco.MjModel, seed: int, n_drops: int = 12, steps: int = 60, x_m=(-0.5, 1.5)
-):
-    """Drops of the unactuated robot from random poses onto the scene: every kind of touch."""
-    rng = np.random.default_rng(seed)
-    data = mujoco.MjData(model)
-    for _ in range(n_drops):
-        mujoco.mj_resetDataKeyframe(model, data, 0)
-        data.qpos[0] = rng.uniform(*x_m)
-        data.qpos[1] = rng.uniform(-0.5, 0.5)
-        data.qpos[2] = rng.uniform(0.05, 0.3)
-        quat = rng.normal(size=4) * np.array([4.0, 1.0, 1.0, 1.0])  # mostly upright, some not
-        data.qpos[3:7] = quat / np.linalg.norm(quat)
-        data.qpos[7:] += rng.uniform(-0.6, 0.6, 12)
-        data.qvel[:] = rng.normal(scale=0.5, size=model.nv)
-        for _ in range(steps):
-            mujoco.mj_step(model, data)
-            yield data
 
 
 @pytest.mark.parametrize("blocks_fail", [False, True])
@@ -47,7 +28,7 @@ def test_compiled_pass_equals_the_python_methods(terrain: bool, blocks_fail: boo
     f_fast, f_ref = np.zeros((4, 3)), np.zeros((4, 3))
     seen = {"falls": 0, "stumbles": 0, "feet": 0}
     x_m = (0.8, 3.4) if terrain else (-0.5, 1.5)  # the blocks lie on x in [0.6, 3.6]
-    for data in _tumbling_states(model, seed=7 + int(terrain), n_drops=20, x_m=x_m):
+    for data in tumbling_states(model, seed=7 + int(terrain), n_drops=20, x_m=x_m):
         fast = meas.scan_contacts(data, f_fast)
         ref = meas.ground_touches(data)
         meas.foot_forces(data, f_ref)
@@ -68,6 +49,6 @@ def test_pyramidal_cones_take_the_python_path() -> None:
     meas = SRBMeasure(model)
     assert not meas.compiled_contacts
     f, f_ref = np.zeros((4, 3)), np.zeros((4, 3))
-    for data in _tumbling_states(model, seed=1, n_drops=3):
+    for data in tumbling_states(model, seed=1, n_drops=3):
         assert meas.scan_contacts(data, f) == meas.ground_touches(data)
         np.testing.assert_array_equal(f, meas.foot_forces(data, f_ref))

@@ -1,13 +1,16 @@
 """Every compiled kernel against its numpy form (production's, or an oracle in tests/reference).
 
 :data:`REGISTRY` pairs each kernel of the package with a check: seeded random input, the kernel
-and its reference run on it, and the largest difference allowed. A kernel that is not in the
-registry fails :func:`test_every_kernel_has_a_pair`; :func:`test_every_kernel_uses_the_source_
-keyed_cache` checks that each was made by :func:`robustgait.jit.kernel`.
+and its reference run on it (the MPC build on the default gait's MPC, the contact pass on drops
+of the A1 onto a small block scene, each made once), and the largest difference allowed. A
+kernel that is not in the registry fails :func:`test_every_kernel_has_a_pair`;
+:func:`test_every_kernel_uses_the_source_keyed_cache` checks that each was made by
+:func:`robustgait.jit.kernel`.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
 import pkgutil
 from collections.abc import Callable
@@ -19,13 +22,20 @@ from numba.core.registry import CPUDispatcher
 import robustgait
 from robustgait import jit
 from robustgait.control import dense_kernels, mpc_kernels, robust_law, swing
+from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.wbc import backends, kernels
 from robustgait.model import rotations, schedule, srb
 from robustgait.model.srb import SRBParams
 from robustgait.sim import base_plan, contacts, measure
+from robustgait.sim.a1 import load_model
+from robustgait.sim.terrain import BlockTerrain
+from robustgait.spec import load_spec
+from tests.conftest import DEFAULT_SPEC
 from tests.reference.base_plan import srb_prediction_plan_numpy
+from tests.reference.contacts import tumbling_states
 from tests.reference.measure import read_state_numpy
+from tests.reference.mpc import build_qp_compiled, build_qp_numpy
 from tests.reference.rotations import rotation_error_numpy
 from tests.reference.solvers import equality_qp_numpy, qp_outputs_numpy
 
@@ -238,12 +248,46 @@ def _kkt_solve(rng):
     return (code, x, lam[:n_eq]), (backends.KKT_OK, x_ref, lam_ref)
 
 
+@functools.cache
+def _mpc(position_reference: str) -> ConvexMPC:
+    """The default gait's MPC, made once per position reference."""
+    spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={position_reference}"])
+    return ConvexMPC(SRBParams.from_spec(spec), schedule.TrotSchedule.from_spec(spec), spec)
+
+
 def _build_qp(rng):
-    pytest.skip("compared with ConvexMPC's numpy build in tests/test_mpc_fast.py")
+    got, ref = [], []
+    for mpc in (_mpc("absolute"), _mpc("reanchored")):
+        for v in (None, 10.0 * rng.standard_normal(12)):
+            k = int(rng.integers(2 * mpc.sched.M))
+            x, st = rng.standard_normal(12) * 0.3, rng.uniform(-0.3, 0.3, (2, 2))
+            x[2], x[8] = rng.uniform(0.2, 0.35), rng.uniform(-np.pi, np.pi)
+            got.append(build_qp_compiled(mpc, k, x, st, v))
+            ref.append(build_qp_numpy(mpc, k, x, st, v))
+    return got, ref
+
+
+@functools.cache
+def _contact_scene() -> measure.SRBMeasure:
+    """A 1 m strip of blocks on the floor, made once: feet, calves on blocks, trunk and hips."""
+    model = load_model(terrain=BlockTerrain(1.0, start_x_m=0.4, block_height_m=0.08, seed=3))
+    return measure.SRBMeasure(model)
 
 
 def _scan_contacts(rng):
-    pytest.skip("compared with SRBMeasure's Python passes in tests/test_contacts.py")
+    meas, f, got, ref = _contact_scene(), np.zeros((4, 3)), [], []
+    assert meas.compiled_contacts
+    seed = int(rng.integers(2**31))
+    for data in tumbling_states(meas.model, seed, n_drops=8, steps=30, x_m=(0.2, 1.6)):
+        for blocks_fail in (False, True):
+            meas.blocks_fail = blocks_fail
+            got.append((*meas.scan_contacts(data, f), *f.ravel()))
+            ref.append((*meas.ground_touches(data), *meas.foot_forces(data, f).ravel()))
+    # a row a state: (robot geom, world geom, stumbles, the 4 x 3 foot forces); the states must
+    # hold falls, calves on blocks (stumbles) and loaded feet
+    got, ref = np.array(got), np.array(ref)
+    assert (ref[:, 0] >= 0).any() and (ref[:, 2] > 0).any() and (ref[:, 5::3] > 1).any()
+    return (got[:, :3], got[:, 3:]), (ref[:, :3], ref[:, 3:])
 
 
 REGISTRY: dict[object, tuple[Check, float]] = {
@@ -266,7 +310,7 @@ REGISTRY: dict[object, tuple[Check, float]] = {
     kernels.assemble_qp: (_assemble_qp, 1e-10),
     kernels.solution_parts: (_solution_parts, ROUNDING),
     backends.kkt_solve: (_kkt_solve, 1e-9),
-    contacts.scan_contacts: (_scan_contacts, EXACT),
+    contacts.scan_contacts: (_scan_contacts, ROUNDING),
 }
 
 
@@ -310,4 +354,3 @@ def test_every_kernel_has_a_pair() -> None:
 def test_every_kernel_uses_the_source_keyed_cache() -> None:
     for name, d in _dispatchers().items():
         assert d._cache._cache_path.startswith(jit.CACHE_DIR), name
-

@@ -29,6 +29,7 @@ from robustgait.validation.a1 import build_scene
 from robustgait.validation.a1_config import layered_loop_from_spec
 from tests.conftest import DEFAULT_SPEC
 from tests.reference.base_plan import srb_prediction_plan_numpy
+from tests.reference.mpc import build_qp_compiled, build_qp_numpy
 
 # The compiled build sums the matrix products left to right where numpy's BLAS may group and
 # fuse them differently: the same numbers up to a few ulps of the largest term.
@@ -74,18 +75,10 @@ def test_compiled_build_is_the_numpy_build(loop, orbit) -> None:
     """H and g of the kernel (with and without the cost offset) against ConvexMPC.build."""
     mpc = loop.mpc
     rng = np.random.default_rng(SEED + 1)
-    H, g = np.zeros_like(mpc._k_H), np.zeros_like(mpc._k_g)
     for k, x, st, v in _states(orbit, rng):
-        km = k % mpc.sched.M
-        mpc_kernels.build_qp(
-            x, st, km, mpc.reanchored, mpc._k_zero_v if v is None else v, v is not None,
-            mpc._k_t_td, mpc._k_new_legs, mpc._k_slots, mpc._k_offsets, mpc._k_half_t,
-            mpc.sched.raibert_gain_s, mpc.sched.speed_mps, mpc._k_Gi, mpc._k_H_L, mpc._k_g_L0,
-            mpc._k_D, mpc._k_g_Lx, mpc._k_y_x, mpc._k_y_0, mpc._k_u0_idx, H, g,
-        )  # fmt: skip
-        data = mpc.build(k, x, st)
-        g_ref = data.g if v is None else data.g - data.H[:, :6] @ v[mpc._u0_idx[km]]
-        np.testing.assert_allclose(H, data.H, rtol=0, atol=RTOL_BUILD * abs(data.H).max())
+        H, g = build_qp_compiled(mpc, k, x, st, v)
+        H_ref, g_ref = build_qp_numpy(mpc, k, x, st, v)
+        np.testing.assert_allclose(H, H_ref, rtol=0, atol=RTOL_BUILD * abs(H_ref).max())
         np.testing.assert_allclose(g, g_ref, rtol=0, atol=RTOL_BUILD * abs(g_ref).max())
 
 
