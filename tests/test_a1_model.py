@@ -15,11 +15,11 @@ from robustgait.sim.a1 import (
     ModelConfigError,
     Payload,
     a1_mjcf,
-    ground_contacts,
     load_model,
 )
 from robustgait.sim.terrain import BlockTerrain, TerrainConfigError, generate_blocks
 from robustgait.spec import load_spec
+from tests.reference.contacts import ground_contacts
 
 # Facts §3/§9: MEN's total mass, measured with MuJoCo 4.0.1.
 FACTS_MASS_KG = 12.453

@@ -8,6 +8,7 @@ import numpy as np
 
 from robustgait.sim.a1 import a1_mjcf
 from robustgait.sim.measure import FALL_PENETRATION_TOL_M, SRBMeasure
+from tests.reference.measure import leg_reach
 
 FOOT_SINK_M = 0.01  # Menagerie's soft feet sink about 1 cm while standing (trap 28)
 MJCF_DIGITS_RTOL = 5e-6  # blocks_mjcf writes 6 significant digits; MjSpec takes full floats
@@ -100,5 +101,5 @@ def test_one_legs_reach_equals_the_vector_of_all() -> None:
     data.qpos[7:] += np.linspace(-0.3, 0.3, 12)
     mujoco.mj_forward(model, data)
     meas = SRBMeasure(model)
-    reach = meas.leg_reach(data)
+    reach = leg_reach(meas, data)
     assert [meas.leg_reach_of(data, leg) for leg in range(4)] == reach.tolist()

@@ -21,6 +21,7 @@ from numba.core.registry import CPUDispatcher
 
 import robustgait
 from robustgait import jit
+from robustgait.assemble import convex_mpc
 from robustgait.control import dense_kernels, mpc_kernels, robust_law, swing
 from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
@@ -32,6 +33,7 @@ from robustgait.sim.a1 import load_model
 from robustgait.sim.terrain import BlockTerrain
 from robustgait.spec import load_spec
 from tests.conftest import DEFAULT_SPEC
+from tests.reference import swing as reference_swing
 from tests.reference.base_plan import srb_prediction_plan_numpy
 from tests.reference.contacts import tumbling_states
 from tests.reference.measure import read_state_numpy
@@ -156,7 +158,7 @@ def _swing_point(rng):
     p, s, out = rng.standard_normal((2, 3)), rng.uniform(-0.1, 1.1), np.zeros((3, 4, 3))
     swing.swing_point_into(p, s, 0.08, 0.2, out, 2)
     ref = np.empty((3, 3))
-    swing.swing_point(p[0].tolist(), p[1].tolist(), 0.08, s, 0.2, ref)
+    reference_swing.swing_point(p[0].tolist(), p[1].tolist(), 0.08, s, 0.2, ref)
     return out[:, 2], ref
 
 
@@ -169,7 +171,8 @@ def _base_swing_targets(rng):
     f_out, st_out = np.empty((4, 3)), np.empty(4, bool)
     swing.base_swing_targets(t_s, plan, sw, 0.08, tb, ts, f, f_out, st, st_out)
     tau, ref, T = t_s - 1.25, np.empty((3, 3)), sw[1, 7] - sw[1, 6]
-    swing.swing_point(sw[1, 0:3].tolist(), sw[1, 3:6].tolist(), 0.08, (t_s - sw[1, 6]) / T, T, ref)
+    p0, p1 = sw[1, 0:3].tolist(), sw[1, 3:6].tolist()
+    reference_swing.swing_point(p0, p1, 0.08, (t_s - sw[1, 6]) / T, T, ref)
     return (tb, ts[:, 1], f_out), (plan[0] + tau * (plan[1] + tau * plan[2]), ref, f)
 
 
@@ -252,7 +255,7 @@ def _kkt_solve(rng):
 def _mpc(position_reference: str) -> ConvexMPC:
     """The default gait's MPC, made once per position reference."""
     spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={position_reference}"])
-    return ConvexMPC(SRBParams.from_spec(spec), schedule.TrotSchedule.from_spec(spec), spec)
+    return convex_mpc(spec)
 
 
 def _build_qp(rng):

@@ -12,7 +12,6 @@ from pydantic import ValidationError
 
 from robustgait.assemble import disturbance, layered_loop, loop_settings
 from robustgait.control.robust_law import RobustLaw
-from robustgait.control.swing import swing_curve, swing_point
 from robustgait.plots.a1 import a1_plots
 from robustgait.sim.layered import LayeredConfig, LayeredConfigError, LoopSettings
 from robustgait.sim.video import VideoError, ViewerError, check_video_writer, open_viewer
@@ -20,6 +19,7 @@ from robustgait.spec import Scenario, SpecError, load_spec
 from robustgait.validation.a1 import A1TrialError, build_scene, run_a1_trial
 from robustgait.validation.metrics import force_transmission
 from tests.conftest import DEFAULT_SPEC
+from tests.reference.swing import swing_curve, swing_point
 
 SPEED_RTOL = 0.10  # acceptance: mean forward speed within 10 % of the command
 TROT_S = 3.0  # acceptance: a 3 s trot on flat ground
@@ -276,8 +276,8 @@ def test_diagnostics_off_skips_the_probe_and_qacc(spec, law) -> None:
 
 
 def test_measured_foot_forces_are_the_contact_sum(spec, law) -> None:
-    """SRBMeasure.foot_forces (vectorized) against robustgait.sim.a1.foot_forces_world."""
-    from robustgait.sim.a1 import foot_forces_world
+    """SRBMeasure.foot_forces (vectorized) against tests.reference.contacts.foot_forces_world."""
+    from tests.reference.contacts import foot_forces_world
 
     loop = layered_loop(
         spec, law, build_scene(spec.scenario("flat")), config=LayeredConfig()

@@ -29,6 +29,7 @@ from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene
 from tests.conftest import DEFAULT_SPEC
 from tests.reference.base_plan import srb_prediction_plan_numpy
+from tests.reference.measure import com_velocity, footholds_xy, srb_state
 from tests.reference.mpc import build_qp_compiled, build_qp_numpy
 
 # The compiled build sums the matrix products left to right where numpy's BLAS may group and
@@ -135,12 +136,12 @@ def test_sample_path_readers_and_plan_match_numpy(a1_loop) -> None:
         x_ref = np.concatenate(
             [
                 data.subtree_com[meas.trunk] - np.array([*ref, 0.0]),
-                meas.com_velocity(data),
+                com_velocity(meas, data),
                 rpy_from_matrix(data.xmat[meas.trunk].reshape(3, 3)),
                 data.qvel[3:6],
             ]
         )
-        np.testing.assert_allclose(meas.srb_state(data, ref), x_ref, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(srb_state(meas, data, ref), x_ref, rtol=0, atol=1e-15)
         for f_des in (loop.f_des, loop.f_des + rng.standard_normal((4, 3))):
             args = (loop.params, 0.0, loop.dt, t_s, x, r_abs, f_des, feet, loop.contact)
             a, b = srb_prediction_plan(*args), srb_prediction_plan_numpy(*args)
@@ -181,10 +182,10 @@ def test_mpc_sample_reader_is_the_separate_readers(a1_loop) -> None:
         ref = loop.reference_xy(loop.t_s)
         for legs in ((0, 3), (1, 2)):
             x, feet, z = meas.mpc_sample(data, legs, ref)
-            np.testing.assert_allclose(x, meas.srb_state(data, ref), rtol=0, atol=1e-15)
+            np.testing.assert_allclose(x, srb_state(meas, data, ref), rtol=0, atol=1e-15)
             np.testing.assert_array_equal(feet, meas.feet(data))
             np.testing.assert_array_equal(z[:12], x)
-            np.testing.assert_array_equal(z[12:].reshape(2, 2), meas.footholds_xy(data, legs, ref))
+            np.testing.assert_array_equal(z[12:].reshape(2, 2), footholds_xy(meas, data, legs, ref))
 
 
 def test_contact_table_and_stance_mask() -> None:

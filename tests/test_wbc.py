@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from robustgait.control.swing import bezier, swing_curve
 from robustgait.control.wbc import (
     WBCConfigError,
     WBCParams,
@@ -24,10 +23,10 @@ from robustgait.model.rotations import rotation_error as rotation_error_kernel
 from robustgait.sim.a1 import (
     A1Params,
     Payload,
-    foot_forces_world,
-    ground_contacts,
     load_model,
 )
+from tests.reference.contacts import foot_forces_world, ground_contacts
+from tests.reference.swing import bezier, swing_curve
 
 STAND_S = 2.0  # hold the robot for 2 s
 HEIGHT_TOL_M = 0.01  # base height within 1 cm

@@ -1,7 +1,7 @@
 """The WBC's compiled targets and packed records equal the Python they replace.
 
 Same control means the same bits: the kernels repeat the scalar arithmetic of
-:func:`robustgait.control.swing.swing_point` and of the base plan's quadratic, so the
+:func:`tests.reference.swing.swing_point` and of the base plan's quadratic, so the
 comparisons here are exact. (The orientation error,
 ``robustgait.model.rotations.rotation_error``, is checked
 against the log map in ``tests/test_wbc.py``.)
@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from robustgait.control.swing import base_swing_targets, swing_point
+from robustgait.control.swing import base_swing_targets
 from robustgait.control.wbc import WBCTargets
+from tests.reference.swing import swing_point
 
 
 def test_targets_kernel_is_the_python_arithmetic() -> None:

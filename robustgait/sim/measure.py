@@ -133,36 +133,17 @@ class SRBMeasure:
         """Whole-robot COM r (world, m)."""
         return data.subtree_com[self.trunk].copy()
 
-    def com_velocity(self, data: mujoco.MjData) -> np.ndarray:
-        """Whole-robot COM velocity rdot = J_com qdot (world, m/s)."""
-        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, self.trunk)
-        return self._jac_com @ data.qvel
-
     def rpy(self, data: mujoco.MjData) -> np.ndarray:
         """Trunk roll, pitch, yaw (Z-Y-X), rad."""
         return rpy_from_matrix(data.xmat[self.trunk].reshape(3, 3))
-
-    def srb_state(self, data: mujoco.MjData, ref_xy: np.ndarray) -> np.ndarray:
-        """The MPC state x~ (12,) = (r - r_ref, rdot, alpha, omega_body), eq. (25).
-
-        ``ref_xy`` (2,) is the horizontal reference position r_ref; z stays absolute.
-        """
-        x = np.empty(12)
-        tr = self.trunk
-        x[0:3] = data.subtree_com[tr]
-        x[0:2] -= ref_xy
-        mujoco.mj_jacSubtreeCom(self.model, data, self._jac_com, tr)
-        np.matmul(self._jac_com, data.qvel, out=x[3:6])  # com_velocity
-        x[6:9] = rpy_from_matrix(data.xmat[tr].reshape(3, 3))
-        x[9:12] = data.qvel[3:6]  # free joint: angular velocity in the body frame
-        return x
 
     def mpc_sample(
         self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What an MPC sample reads, in one compiled pass
-        (:func:`read_state`): ``x`` = :meth:`srb_state`,
-        ``feet`` = :meth:`feet` and ``z`` (16,) = (x, :meth:`footholds_xy` of ``legs``)."""
+        (:func:`read_state`): ``x`` (12,) = (r - r_ref, rdot, alpha, omega_body) of eq. (25)
+        (``ref_xy`` the horizontal reference position r_ref; z stays absolute), ``feet`` =
+        :meth:`feet` and ``z`` (16,) = (x, the two ``legs``' feet (x, y) relative to r_ref)."""
         v = self._views
         if not v or v[0] is not data:  # views of MjData's buffers, fixed for its lifetime
             tr = self.trunk
@@ -179,20 +160,9 @@ class SRBMeasure:
         """Foot-sphere centres (4, 3), world, m (a new array)."""
         return data.site_xpos[self.foot_sites]
 
-    def footholds_xy(
-        self, data: mujoco.MjData, legs: tuple[int, int], ref_xy: np.ndarray
-    ) -> np.ndarray:
-        """(x, y) of the two given legs' feet relative to r_ref, shape (2, 2), front leg first."""
-        ids = [self.foot_sites[legs[0]], self.foot_sites[legs[1]]]
-        return data.site_xpos[ids, 0:2] - ref_xy
-
-    def leg_reach(self, data: mujoco.MjData) -> np.ndarray:
-        """Distance (4,) from each hip (abduction joint) to its foot-sphere centre, m."""
-        d = data.site_xpos[self.foot_sites] - data.xpos[self.hip_bodies]
-        return np.sqrt((d * d).sum(axis=1))
-
     def leg_reach_of(self, data: mujoco.MjData, leg: int) -> float:
-        """:meth:`leg_reach` of one leg (scalar math: the failure check runs every sample)."""
+        """Distance from the hip (abduction joint) of ``leg`` to its foot-sphere centre, m
+        (scalar math: the failure check runs every sample)."""
         fx, fy, fz = data.site_xpos[self.foot_sites[leg]].tolist()
         hx, hy, hz = data.xpos[self.hip_bodies[leg]].tolist()
         dx, dy, dz = fx - hx, fy - hy, fz - hz
@@ -220,9 +190,9 @@ class SRBMeasure:
     def foot_forces(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
         """Ground-reaction forces on the four feet (4, 3), world axes, written into ``out``.
 
-        The same sum as :func:`robustgait.sim.a1.foot_forces_world`, with the geom lookups
-        precomputed; works for any friction cone (``mj_contactForce``). Read after
-        ``mj_step2`` (trap 14).
+        The same sum as a plain loop over ``mj_contactForce`` (``tests/reference/contacts.py``),
+        with the geom lookups precomputed; works for any friction cone (``mj_contactForce``).
+        Read after ``mj_step2`` (trap 14).
         """
         out[:] = 0.0
         n = data.ncon

@@ -3,7 +3,7 @@
 
 from robustgait.sim.a1.mjcf import a1_mjcf
 from robustgait.sim.a1.params import A1Params, LinkInertial, ModelConfigError, Payload
-from robustgait.sim.a1.scene import foot_forces_world, ground_contacts, load_model, load_scene
+from robustgait.sim.a1.scene import load_model, load_scene
 
 __all__ = [
     "A1Params",
@@ -11,8 +11,6 @@ __all__ = [
     "ModelConfigError",
     "Payload",
     "a1_mjcf",
-    "foot_forces_world",
-    "ground_contacts",
     "load_model",
     "load_scene",
 ]

@@ -1,5 +1,5 @@
 """Scenes of the A1: our own model or another MJCF, with the floor, the block terrain and the
-payload, the name checks of :mod:`robustgait.model.a1_names`, and the contact readers.
+payload, the name checks of :mod:`robustgait.model.a1_names`.
 """
 
 from __future__ import annotations
@@ -7,14 +7,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
-from robustgait.model.a1_names import LEGS, ModelNameError, check_a1_names
+from robustgait.model.a1_names import ModelNameError, check_a1_names
 from robustgait.sim.a1.mjcf import a1_mjcf
 from robustgait.sim.a1.params import A1Params, Payload
 from robustgait.sim.terrain import BlockTerrain, generate_blocks
 
-__all__ = ["foot_forces_world", "ground_contacts", "load_model", "load_scene"]
+__all__ = ["load_model", "load_scene"]
 
 
 def load_model(
@@ -88,48 +87,3 @@ def load_scene(
         raise ModelNameError(f"--model {path}: does not compile ({exc})") from None
     check_a1_names(model, str(path))
     return model
-
-
-def _robot_geom_mask(model: mujoco.MjModel) -> np.ndarray:
-    """Boolean mask (ngeom,) of geoms on robot bodies (not on the world body)."""
-    return model.geom_bodyid != 0
-
-
-def ground_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[str]:
-    """Names of robot geoms other than the feet that touch the world (floor or blocks).
-
-    The validation stage's failure test (the fall criterion of docs/design.md): the trunk or a
-    knee-to-toe link touching the ground. Read after ``mj_step2`` (or ``mj_forward``) so the
-    contacts are current.
-    """
-    robot = _robot_geom_mask(model)
-    names: set[str] = set()
-    for i in range(data.ncon):
-        g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
-        for g, other in ((g1, g2), (g2, g1)):
-            if robot[g] and not robot[other]:
-                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
-                if not name.endswith("_foot"):
-                    names.add(name)
-    return sorted(names)
-
-
-def foot_forces_world(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """Ground-reaction forces on the four feet, (4, 3) in world axes, legs in ``LEGS`` order.
-
-    Sums every contact between a foot geom and a world geom. Read after ``mj_step2`` (trap 14 of
-    docs/design.md), when ``efc_force`` belongs to the step just taken.
-    """
-    foot_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot") for leg in LEGS]
-    out = np.zeros((4, 3))
-    wrench = np.zeros(6)
-    for i in range(data.ncon):
-        g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
-        for k, gid in enumerate(foot_ids):
-            if gid in (g1, g2):
-                mujoco.mj_contactForce(model, data, i, wrench)
-                # Contact frame rows: normal (from geom1 to geom2), two tangents; the force acts
-                # on geom2 with this sign and on geom1 with the opposite one.
-                f_world = data.contact.frame[i].reshape(3, 3).T @ wrench[:3]
-                out[k] += f_world if gid == g2 else -f_world
-    return out

@@ -7,7 +7,7 @@ normal MPC), either as a cost offset inside the MPC QP or added and projected on
 cone (:attr:`LoopSettings.feedback`). The result, f_des, is held for the next 6 or 7 WBC steps.
 
 Low level, every 1 ms: the QP whole-body controller of eq. (33) tracks f_des, a base target
-and the swing-foot Bézier curves (:func:`robustgait.control.swing.swing_curve`) from the
+and the swing-foot Bézier curves (:mod:`robustgait.control.swing`) from the
 lift-off position to the Raibert foothold, re-planned from the current state every MPC sample.
 
 Phase locking (trap 17 of docs/design.md): the contact schedule and the robust law are indexed
@@ -206,7 +206,7 @@ class LayeredLoop:
             self.ref_xy = com[0:2] - self.law.Z_star[k % self.law.M, 0:2]
             self.t_ref_s = t_s
         ref = self.reference_xy(t_s)
-        # x = srb_state, feet, z = (x, footholds_xy of the stance legs)
+        # x (eq. 25), feet, z = (x, the stance feet's (x, y))
         x, feet, z = meas.mpc_sample(data, sched.stance_legs(k), ref)
         stance_xy = z[12:16].reshape(2, 2)
         v = self.law(k, z[: self.law.n], self.law_weight(t_s))  # the ramp multiplies v
@@ -270,7 +270,7 @@ class LayeredLoop:
         once per plan (both change only in :meth:`_mpc_update`, which makes a new plan and
         advances ``k``: the pair (plan, k) keys the packing), and one compiled kernel
         evaluates the base quadratic and the swing curves (the arithmetic of
-        :func:`~robustgait.control.swing.swing_point`) into its buffers.
+        :func:`~robustgait.control.swing.swing_point_into`) into its buffers.
         """
         key = tg.plan_key
         if key[0] is not plan or key[1] != self.k:

@@ -3,7 +3,7 @@ the touchdown point re-planned with Raibert's rule (:func:`~robustgait.model.sch
 raibert_foothold_xy`) from the current state at every MPC sample.
 
 The curve between lift-off and touchdown is the Bézier of
-:func:`robustgait.control.swing.swing_curve`, evaluated by the whole-body controller's target
+:mod:`robustgait.control.swing`, evaluated by the whole-body controller's target
 kernel from the records kept here.
 """
 
