@@ -12,6 +12,17 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_SPEC = ROOT / "gaits" / "trot_0p5.toml"
 
 
+#: Fixtures that run the whole synthesis pipeline (``robustgait run``, about 25 s once per
+#: session): a test that needs one is slow, and ``make test-fast`` (``-m "not slow"``) skips it.
+PIPELINE_FIXTURES = ("pipeline", "ra_pipeline")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if any(f in getattr(item, "fixturenames", ()) for f in PIPELINE_FIXTURES):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def spec() -> GaitSpec:
     return load_spec(DEFAULT_SPEC)

@@ -234,6 +234,7 @@ def _dies_once(task: tuple[str, int]) -> int:
     return i
 
 
+@pytest.mark.slow  # kills worker processes of a pool and of a Dask cluster: ~10 s
 @pytest.mark.parametrize("kind", ["pool", "dask"])
 def test_a_lost_worker_is_retried_and_counted_once(tmp_path, kind: str) -> None:
     ex = ProcessExecutor(2) if kind == "pool" else DaskExecutor(None, 2)
