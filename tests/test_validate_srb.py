@@ -187,3 +187,19 @@ def test_touchdown_reanchoring_is_refused_on_the_template(orbit, loop) -> None:
     with pytest.raises(PositionReferenceError, match="A1 layered loop only") as info:
         run_srb_trial(spec, spec.scenario("flat"), law, orbit.Z[0], loop=loop)
     assert "'absolute' or 'reanchored'" in str(info.value)
+
+
+@pytest.mark.parametrize("mode", [[], ["--trials", "2"], ["--sweep", "peak"]])
+def test_touchdown_reanchoring_is_refused_before_any_work(tmp_path, mode) -> None:
+    """Every template request (single, campaign, sweep) refuses 'touchdown' in one line, before
+    it reads an upstream artifact (the empty --out folder has none) or starts a trial."""
+    scenario = "push_moderate" if mode[:1] == ["--sweep"] else "random_force"
+    r = CliRunner().invoke(
+        app,
+        ["validate", str(DEFAULT_SPEC), "--out", str(tmp_path), "--plant", "srb", "--scenario",
+         scenario, "--set", "mpc.position_reference=touchdown", *mode],
+    )  # fmt: skip
+    assert r.exit_code == 2, r.output
+    assert "applies to the A1 layered loop only" in r.output
+    assert len(r.output.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())

@@ -13,7 +13,8 @@ The request says which plant runs which controllers on which scenario, in which 
 
 An option that would do nothing is refused with one line that names what applies instead
 (:class:`ValidateError`): the campaign options outside a campaign, ``workers`` with a sweep,
-the A1's options (model, video, viewer, payload, terrain) on the template, the scenario's own
+the A1's options (model, video, viewer, payload, terrain, ``mpc.position_reference =
+'touchdown'``) on the template, the scenario's own
 ``seed`` in a campaign (a campaign's seeds are ``seed, seed + 1, ...``; one seed concept). The
 rules that need the spec (the scenario's kind, payload and terrain) are in :meth:`check`.
 Only the options the user set (``model_fields_set``) are refused, so defaults never are.
@@ -29,6 +30,7 @@ from robustgait.errors import UserError
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.laws import CONTROLLERS
 from robustgait.validation.runner import magnitude_field
+from robustgait.validation.trial import check_plant_reference
 
 __all__ = ["OPTION", "ValidateError", "ValidateRequest", "make_request"]
 
@@ -128,6 +130,7 @@ class ValidateRequest(BaseModel):
 
     def check(self, spec: GaitSpec) -> Scenario:
         """The rules that need the spec; returns the scenario. ValidateError / SpecError."""
+        check_plant_reference(spec, self.plant)
         sc = spec.scenario(self.scenario)
         name = self.scenario
         if self.mode == "sweep" and sc.kind != "push":
