@@ -32,7 +32,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "linearize": 1,
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
     "synth": 2,  # 2: S, sector_min, stagewise norms on the synthesized output
-    "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw term peak), survival curve
+    "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
 
 
