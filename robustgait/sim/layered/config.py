@@ -1,7 +1,7 @@
 """Records of the layered loop: its design choices (:class:`LayeredConfig`) and the settings a
 gait spec gives it (:class:`LoopSettings`), with their checks.
 
-The trial layer builds both (``robustgait.validation.a1_config``); the loop never reads a spec.
+The trial layer builds both (:mod:`robustgait.assemble`); the loop never reads a spec.
 """
 
 from __future__ import annotations

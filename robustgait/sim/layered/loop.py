@@ -84,7 +84,7 @@ class LayeredLoop:
 
     The robot starts at rest in the standing keyframe, lowered until the lowest foot touches
     the ground, and trots from t = 0 (MPC sample 0 is the touchdown of FR and RL). The trial
-    layer builds the records from a gait spec (``robustgait.validation.a1_config``).
+    layer builds the records from a gait spec (:mod:`robustgait.assemble`).
     """
 
     def __init__(
