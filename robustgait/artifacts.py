@@ -28,7 +28,8 @@ from robustgait.files import write_atomic
 from robustgait.spec import GaitSpec, canonical_json, spec_sha256
 
 SCHEMA_VERSIONS: dict[str, int] = {
-    "gait": 2,  # 2: drift_m (relative periodic orbit of a re-anchored MPC)
+    "tune": 1,
+    "gait": 3,  # 2: drift_m (relative periodic orbit); 3: tune.h5 upstream
     "linearize": 1,
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
     "synth": 2,  # 2: S, sector_min, stagewise norms on the synthesized output

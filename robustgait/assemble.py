@@ -18,6 +18,9 @@ import mujoco
 import numpy as np
 
 from robustgait.analysis.orbit import OrbitSettings
+from robustgait.analysis.tune import Budgets, Constraints, Design, SearchSettings
+from robustgait.analysis.tune.design import VARIABLES
+from robustgait.analysis.tune.evaluate import NormSettings
 from robustgait.control.mpc import ConvexMPC, MPCSettings
 from robustgait.control.qp import Backend
 from robustgait.control.robust_law import RobustLaw
@@ -37,7 +40,13 @@ from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec, Scenario
 
 __all__ = [
+    "apply_design",
     "convex_mpc",
+    "design_of",
+    "evaluation_context",
+    "tune_constraints",
+    "tune_norm",
+    "tune_search",
     "disturbance",
     "force_start_s",
     "layered_config",
@@ -101,6 +110,79 @@ def orbit_settings(spec: GaitSpec) -> OrbitSettings:
     """How the periodic orbit is searched for and accepted (``[orbit]``)."""
     o = spec.orbit
     return OrbitSettings(o.max_periods, o.settle_tol, o.period_residual_tol, o.newton_iters)
+
+
+# --- the tune stage: the nominal MPC's own design ----------------------------------------
+def design_of(spec: GaitSpec) -> Design:
+    """The spec's own design; with ``tune.search`` its friction coefficient follows the rule
+    ``tune.plant_friction_mu - tune.friction_margin``."""
+    Q, t = spec.mpc.Q_diag, spec.tune
+    mu = t.plant_friction_mu - t.friction_margin if t.search else spec.mpc.friction_mu
+    ref = spec.mpc.position_reference
+    return Design(
+        position_reference=ref,
+        q_r=Q[0],
+        q_v=Q[3],
+        q_att=Q[6],
+        q_w=Q[9],
+        raibert_gain_s=spec.gait.raibert_gain_s,
+        friction_mu=float(f"{mu:.6g}"),
+    )
+
+
+def apply_design(spec: GaitSpec, d: Design) -> GaitSpec:
+    """The spec with design ``d`` in ``[mpc]`` and ``[gait]`` (validated again)."""
+    data = spec.model_dump(mode="json", by_alias=True)
+    data["mpc"]["Q_diag"] = d.q_diag(tuple(spec.mpc.Q_diag))
+    data["mpc"]["position_reference"] = d.position_reference
+    data["mpc"]["friction_mu"] = d.friction_mu
+    data["gait"]["raibert_gain_s"] = d.raibert_gain_s
+    return GaitSpec.model_validate(data)
+
+
+def evaluation_context(spec: GaitSpec) -> str:
+    """Everything an evaluation reads besides its design, as canonical JSON (the cache key's
+    context): the template, the MPC's other fields, the orbit search and the norm."""
+    import json
+
+    data = spec.model_dump(mode="json", by_alias=True)
+    tune = {k: v for k, v in data["tune"].items() if k not in _SEARCH_ONLY}
+    keep = {k: data[k] for k in ("robot", "gait", "mpc", "plant", "orbit")}
+    return json.dumps({**keep, "tune": tune}, sort_keys=True, separators=(",", ":"))
+
+
+#: ``[tune]`` fields that steer the search but do not change what an evaluation computes.
+_SEARCH_ONLY = ("search", "references", "max_evaluations", *VARIABLES)
+
+
+def tune_search(spec: GaitSpec) -> SearchSettings:
+    t = spec.tune
+    return SearchSettings(
+        references=tuple(t.references),
+        max_evaluations=t.max_evaluations,
+        bounds={v: tuple(getattr(t, v)) for v in VARIABLES},
+        steps={v: (0.02 if v == "raibert_gain_s" else 0.5) for v in VARIABLES},
+        xatol=0.01,
+    )
+
+
+def tune_constraints(spec: GaitSpec) -> Constraints:
+    t = spec.tune
+    return Constraints(t.speed_tolerance, t.min_margin_N, t.max_rho)
+
+
+def tune_norm(spec: GaitSpec) -> NormSettings:
+    t = spec.tune
+    tau = t.correlation_time_s
+    a = float(np.exp(-spec.gait.dt_s / tau)) if tau > 0 else 0.0
+    return NormSettings(
+        w_scale_N=tuple(t.w_scale_N),
+        correlation=a,
+        budgets=Budgets(
+            t.budget_velocity_mps, t.budget_tilt_rad, t.budget_yaw_rad, t.budget_reach_m
+        ),
+        hips_xy=np.asarray(spec.robot.hip_offsets_m, dtype=float)[:, 0:2],
+    )
 
 
 # --- disturbances of a scenario ---------------------------------------------------------

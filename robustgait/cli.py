@@ -93,6 +93,12 @@ def _extra(qp_solver: str | None = None, method: str | None = None) -> list[str]
 
 
 @app.command()
+def tune(spec: SpecArg, set_: SetOpt = None, out_dir: OutOpt = None, qp_solver: QPOpt = None):
+    """Choose the nominal MPC's design by its certified closed-loop norm (writes tune.h5)."""
+    _stage("tune", spec, set_, out_dir, _extra(qp_solver))
+
+
+@app.command()
 def gait(spec: SpecArg, set_: SetOpt = None, out_dir: OutOpt = None, qp_solver: QPOpt = None):
     """Find the nominal MPC's periodic orbit (writes gait.h5)."""
     _stage("gait", spec, set_, out_dir, _extra(qp_solver))

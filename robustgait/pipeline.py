@@ -9,6 +9,7 @@ calibration through :class:`CampaignFiles`.
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from collections.abc import Callable
@@ -24,11 +25,12 @@ from robustgait.artifacts import (
     read_artifact,
     write_artifact,
 )
+from robustgait.assemble import apply_design
 from robustgait.control.robust_law import RobustLaw
 from robustgait.files import write_text_atomic
 from robustgait.plots.validation import validation_plots
 from robustgait.spec import GaitSpec
-from robustgait.stages import floquet, gait, linearize, synth
+from robustgait.stages import floquet, gait, linearize, synth, tune
 from robustgait.stages import validate as validate_stage
 from robustgait.validation.campaign import OWN_MODEL, Calibration
 from robustgait.validation.executors import Executor, make_executor
@@ -37,6 +39,7 @@ from robustgait.validation.records import RecordStore
 from robustgait.validation.request import ValidateRequest
 
 STAGES: dict[str, ModuleType] = {
+    "tune": tune,
     "gait": gait,
     "linearize": linearize,
     "floquet": floquet,
@@ -53,6 +56,38 @@ def artifact_path(out_dir: Path, stage: str) -> Path:
     return Path(out_dir) / f"{stage}.h5"
 
 
+class EvaluationCache:
+    """The ``tune`` stage's evaluations by key, one JSON file each in ``<out>/tune-cache/``
+    (a damaged file counts as missing and is rewritten)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+
+    def get(self, key: str) -> dict | None:
+        p = self.folder / f"{key}.json"
+        try:
+            return json.loads(p.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def put(self, key: str, record: dict) -> None:
+        write_text_atomic(self.folder / f"{key}.json", json.dumps(record, sort_keys=True))
+
+
+def resolved_spec(spec: GaitSpec, out_dir: Path, spec_arg: str = "SPEC") -> GaitSpec:
+    """The spec every stage after ``tune`` uses: with ``tune.search``, the spec with the design
+    that ``tune.h5`` chose; otherwise the spec itself."""
+    if not spec.tune.search:
+        return spec
+    art = read_artifact(artifact_path(out_dir, "tune"), "tune", spec, spec_arg)
+    return apply_design(spec, tune.chosen_design(art))
+
+
+def _stage_spec(stage: str, spec: GaitSpec, resolved: GaitSpec) -> GaitSpec:
+    """The spec an artifact of ``stage`` is made from and checked against."""
+    return spec if stage == "tune" else resolved
+
+
 def run_stage(
     stage: str,
     spec: GaitSpec,
@@ -63,13 +98,18 @@ def run_stage(
     """Run one stage: check its inputs, compute, write the artifact and its plots."""
     mod = STAGES[stage]
     inputs = [artifact_path(out_dir, u) for u in mod.UPSTREAM]
+    rs = spec if stage == "tune" else resolved_spec(spec, out_dir, spec_arg)
     upstream = {
-        u: read_artifact(p, u, spec, spec_arg) for u, p in zip(mod.UPSTREAM, inputs, strict=True)
+        u: read_artifact(p, u, _stage_spec(u, spec, rs), spec_arg)
+        for u, p in zip(mod.UPSTREAM, inputs, strict=True)
     }
     t0 = time.perf_counter()
-    group = mod.run(spec, upstream, progress)
+    if stage == "tune":
+        group = mod.run(spec, upstream, progress, EvaluationCache(Path(out_dir) / "tune-cache"))
+    else:
+        group = mod.run(rs, upstream, progress)
     group.attrs["wall_time_s"] = time.perf_counter() - t0
-    path = write_artifact(artifact_path(out_dir, stage), stage, spec, group, inputs)
+    path = write_artifact(artifact_path(out_dir, stage), stage, rs, group, inputs)
     for png in plots.for_stage(stage, Path(out_dir)):
         progress(f"wrote {png}")
     return path
@@ -78,9 +118,12 @@ def run_stage(
 def stale_stages(spec: GaitSpec, out_dir: Path) -> list[str]:
     """Stages whose artifact is missing or stale; everything after a stale stage is stale."""
     out: list[str] = []
+    rs = spec
     for stage in ORDER:
-        if out or not is_current(artifact_path(out_dir, stage), stage, spec):
+        if out or not is_current(artifact_path(out_dir, stage), stage, rs):
             out.append(stage)
+        elif stage == "tune":
+            rs = resolved_spec(spec, out_dir)
     return out
 
 
@@ -131,8 +174,9 @@ def load_laws(
     spec: GaitSpec, out_dir: Path, controllers: tuple[str, ...], spec_arg: str = "SPEC"
 ) -> tuple[dict[str, RobustLaw], dict[str, Artifact]]:
     """RobustLaw per controller from the artifacts of ``out_dir``, and those artifacts."""
-    arts = read_upstream(spec, out_dir, upstream_stages(controllers), spec_arg)
-    return laws_from_artifacts(spec, arts, controllers), arts
+    rs = resolved_spec(spec, out_dir, spec_arg)
+    arts = read_upstream(rs, out_dir, upstream_stages(controllers), spec_arg)
+    return laws_from_artifacts(rs, arts, controllers), arts
 
 
 class CampaignFiles:
@@ -183,6 +227,7 @@ def run_validate(
 ) -> tuple[Path, Group]:
     """Check the request, read its upstream, run the validate stage, write its artifact and
     figures; returns the artifact's path and root group."""
+    spec = resolved_spec(spec, out_dir, spec_arg)
     request.check(spec)  # one line before any work
     if request.model_path is not None:
         from robustgait.sim.a1 import load_scene

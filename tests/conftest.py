@@ -9,7 +9,8 @@ import pytest
 from robustgait.spec import GaitSpec, load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_SPEC = ROOT / "gaits" / "trot_0p5.toml"
+PAPER_SPEC = ROOT / "gaits" / "paper" / "trot_0p5.toml"
+TUNED_SPEC = ROOT / "gaits" / "trot_0p5.toml"
 
 
 #: Fixtures that run the whole synthesis pipeline (``robustgait run``, about 25 s once per
@@ -25,7 +26,7 @@ def pytest_collection_modifyitems(config, items) -> None:
 
 @pytest.fixture(scope="session")
 def spec() -> GaitSpec:
-    return load_spec(DEFAULT_SPEC)
+    return load_spec(PAPER_SPEC)
 
 
 @pytest.fixture(scope="session")
@@ -58,6 +59,6 @@ def pipeline(tmp_path_factory) -> Path:
     from robustgait.cli import app
 
     out = tmp_path_factory.mktemp("art")
-    r = CliRunner().invoke(app, ["run", str(DEFAULT_SPEC), "--out", str(out)])
+    r = CliRunner().invoke(app, ["run", str(PAPER_SPEC), "--out", str(out)])
     assert r.exit_code == 0, r.output
     return out

@@ -26,14 +26,14 @@ from robustgait.validation.executors import DaskExecutor, ProcessExecutor
 from robustgait.validation.laws import CONTROLLERS
 from robustgait.validation.records import RecordStore
 from robustgait.validation.stats import mcnemar_exact_p, paired_counts, survival_curve
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 
 TINY_S = 1.5  # simulated seconds of a template trial in these tests (~0.1 s of CPU)
 KILL_TRIALS = 8  # seeds of the killed campaign (x 3 controllers)
 
 
 def _cli(*args: str):
-    return CliRunner().invoke(app, ["validate", str(DEFAULT_SPEC), *args])
+    return CliRunner().invoke(app, ["validate", str(PAPER_SPEC), *args])
 
 
 def _one_line_error(r, needle: str) -> None:
@@ -126,7 +126,7 @@ def test_kill_minus_9_then_resume_loses_and_repeats_nothing(pipeline) -> None:
     ]  # fmt: skip
     folder = pipeline / "validate" / "srb-random_force-trials"
     art = folder.with_suffix(".h5")
-    exe = [sys.executable, "-m", "robustgait", "validate", str(DEFAULT_SPEC), *args]
+    exe = [sys.executable, "-m", "robustgait", "validate", str(PAPER_SPEC), *args]
     proc = subprocess.Popen(
         exe, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )

@@ -12,10 +12,10 @@ from typer.testing import CliRunner
 
 from robustgait.cli import app
 from robustgait.spec import Scenario
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 
 runner = CliRunner()
-SPEC = str(DEFAULT_SPEC)
+SPEC = str(PAPER_SPEC)
 
 
 def invoke(*args: str):
@@ -81,7 +81,7 @@ def test_provenance_links_each_artifact_to_its_inputs(pipeline):
     assert {i["stage"] for i in inputs} == {"floquet", "linearize"}
     for i in inputs:
         assert file_sha256(pipeline / i["path"]) == i["sha256"]
-    assert json.loads(spec_json)["name"] == "trot_0p5"
+    assert json.loads(spec_json)["name"] == "paper_trot_0p5"
 
 
 def test_run_again_skips_current_stages(pipeline):
@@ -110,7 +110,7 @@ def test_determinism_same_spec_same_numbers(tmp_path, pipeline):
 # --- bad input -----------------------------------------------------------------------------
 def test_unknown_field(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(DEFAULT_SPEC.read_text().replace("speed_mps", "sped_mps"))
+    bad.write_text(PAPER_SPEC.read_text().replace("speed_mps", "sped_mps"))
     _one_line_error(invoke("gait", str(bad), "--out", str(tmp_path)), "gait.sped_mps", "unknown")
     assert not (tmp_path / "gait.h5").exists()
 

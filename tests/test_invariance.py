@@ -23,7 +23,7 @@ from robustgait.model import invariance
 from robustgait.model.srb import NX
 from robustgait.pipeline import load_laws
 from robustgait.spec import load_spec
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 
 REANCHORED = ["mpc.position_reference=reanchored"]
 #: The nonlinear loop is invariant up to rounding of a 30-sample simulation (~1e-15 per
@@ -37,7 +37,7 @@ RHO_RTOL = 1e-8
 
 @pytest.fixture(scope="module")
 def ra_spec():
-    return load_spec(DEFAULT_SPEC, REANCHORED)
+    return load_spec(PAPER_SPEC, REANCHORED)
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,7 @@ def ra_pipeline(tmp_path_factory):
     from robustgait.cli import app
 
     out = tmp_path_factory.mktemp("ra")
-    args = ["run", str(DEFAULT_SPEC), "--out", str(out), "--set", REANCHORED[0]]
+    args = ["run", str(PAPER_SPEC), "--out", str(out), "--set", REANCHORED[0]]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
     return out

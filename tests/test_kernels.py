@@ -32,7 +32,7 @@ from robustgait.sim import base_plan, contacts, measure
 from robustgait.sim.a1 import load_model
 from robustgait.sim.terrain import BlockTerrain
 from robustgait.spec import load_spec
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 from tests.reference import swing as reference_swing
 from tests.reference.base_plan import srb_prediction_plan_numpy
 from tests.reference.contacts import tumbling_states
@@ -254,7 +254,7 @@ def _kkt_solve(rng):
 @functools.cache
 def _mpc(position_reference: str) -> ConvexMPC:
     """The default gait's MPC, made once per position reference."""
-    spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={position_reference}"])
+    spec = load_spec(PAPER_SPEC, overrides=[f"mpc.position_reference={position_reference}"])
     return convex_mpc(spec)
 
 

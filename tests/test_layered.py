@@ -18,7 +18,7 @@ from robustgait.sim.video import VideoError, ViewerError, check_video_writer, op
 from robustgait.spec import Scenario, SpecError, load_spec
 from robustgait.validation.a1 import A1TrialError, build_scene, run_a1_trial
 from robustgait.validation.metrics import force_transmission
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 from tests.reference.swing import swing_curve, swing_point
 
 SPEED_RTOL = 0.10  # acceptance: mean forward speed within 10 % of the command
@@ -294,7 +294,7 @@ REANCHOR_TICKS = 200  # past the second touchdown (MPC sample M / 2 = 30 at 187.
 
 def test_removed_reanchor_xy_names_its_replacement() -> None:
     with pytest.raises(SpecError) as info:
-        load_spec(DEFAULT_SPEC, overrides=["validate.reanchor_xy=true"])
+        load_spec(PAPER_SPEC, overrides=["validate.reanchor_xy=true"])
     msg = str(info.value)
     assert "reanchor_xy was removed" in msg and "mpc.position_reference = 'touchdown'" in msg
     assert "\n" not in msg and "extra" not in msg.lower()
@@ -309,7 +309,7 @@ def test_position_reference_is_the_one_reanchoring_switch(
 ) -> None:
     """One switch: ``reanchored`` re-anchors the MPC (both plants), ``touchdown`` the A1 loop's
     reference at every touchdown with the MPC absolute; ``absolute`` neither."""
-    spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={mode}"])
+    spec = load_spec(PAPER_SPEC, overrides=[f"mpc.position_reference={mode}"])
     assert loop_settings(spec) == LoopSettings(
         reanchor_at_touchdown=at_touchdown, swing_apex_m=spec.wbc.swing_apex_m
     )

@@ -27,7 +27,7 @@ from robustgait.sim.base_plan import srb_prediction_plan
 from robustgait.sim.layered import LayeredConfig
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 from tests.reference.base_plan import srb_prediction_plan_numpy
 from tests.reference.measure import com_velocity, footholds_xy, srb_state
 from tests.reference.mpc import build_qp_compiled, build_qp_numpy
@@ -53,7 +53,7 @@ def _states(orbit, rng):
 
 @pytest.mark.parametrize("reference", ["absolute", "reanchored"])
 def test_fast_solve_is_the_general_solve(orbit, reference) -> None:
-    spec = load_spec(DEFAULT_SPEC, overrides=[f"mpc.position_reference={reference}"])
+    spec = load_spec(PAPER_SPEC, overrides=[f"mpc.position_reference={reference}"])
     mpc = convex_mpc(spec)
     assert mpc.fast
     rng = np.random.default_rng(SEED)

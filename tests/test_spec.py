@@ -19,12 +19,23 @@ def test_defaults_are_the_papers_values():
 
 
 @pytest.mark.parametrize("name, speed", [("trot_0p5", 0.5), ("trot_0p3", 0.3), ("trot_0p1", 0.1)])
-def test_shipped_gaits_load_and_share_the_robot(name, speed):
-    s = load_spec(ROOT / "gaits" / f"{name}.toml")
-    assert s.name == name and s.gait.speed_mps == speed
+@pytest.mark.parametrize("folder, prefix", [("", ""), ("paper", "paper_")])
+def test_shipped_gaits_load_and_share_the_robot(name, speed, folder, prefix):
+    path = ROOT / "gaits" / folder / f"{name}.toml"
+    s = load_spec(path)
+    assert s.name == prefix + name and s.gait.speed_mps == speed
     assert s.robot == load_spec(ROOT / "gaits" / "trot_0p5.toml").robot
-    raw = tomllib.loads((ROOT / "gaits" / f"{name}.toml").read_text())
+    raw = tomllib.loads(path.read_text())
     assert "robot" in raw and "inertia_kgm2" in raw["robot"]  # written out, not defaulted
+    assert s.tune.search is (folder == "")  # the shipped gaits tune, the paper's do not
+
+
+@pytest.mark.parametrize("name", ["trot_0p5", "trot_0p3", "trot_0p1"])
+def test_a_tuned_gait_differs_from_its_paper_spec_only_in_name_tune_and_comments(name):
+    tuned = load_spec(ROOT / "gaits" / f"{name}.toml").model_dump()
+    paper = load_spec(ROOT / "gaits" / "paper" / f"{name}.toml").model_dump()
+    diff = {k for k in tuned if tuned[k] != paper[k]}
+    assert diff <= {"name", "tune", "wbc"}, diff  # the search starts from the paper's design
 
 
 def test_overrides_are_validated_and_hashed(tmp_path):

@@ -17,7 +17,7 @@ from robustgait.analysis.polytope import input_weight, performance_output, polyt
 from robustgait.artifacts import read_artifact
 from robustgait.cli import app
 from robustgait.spec import load_spec
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 
 #: H2 mu of the LMIs against the DARE optimum: the margin eps = 1e-5 of the scaled problem
 #: costs ~1e-5..1e-4 relative (tests/test_lmi.py MU_RTOL); 1e-3 is required.
@@ -34,12 +34,12 @@ def single_vertex(pipeline, tmp_path_factory):
     for s in ("gait", "linearize"):
         shutil.copy(pipeline / f"{s}.h5", out / f"{s}.h5")
     sets = ["floquet.vertices=[15]"]
-    args = ["run", str(DEFAULT_SPEC), "--out", str(out)]
+    args = ["run", str(PAPER_SPEC), "--out", str(out)]
     for s in sets:
         args += ["--set", s]
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
-    return out, load_spec(DEFAULT_SPEC, sets)
+    return out, load_spec(PAPER_SPEC, sets)
 
 
 def test_single_vertex_synthesis_writes_both_norms(single_vertex) -> None:
@@ -89,9 +89,9 @@ def test_sector_vertices_certify_the_scaled_term(pipeline, tmp_path) -> None:
     for s in ("gait", "linearize", "floquet"):
         shutil.copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     sets = ["synth.sector_min=0.5"]
-    r = runner.invoke(app, ["synth", str(DEFAULT_SPEC), "--out", str(tmp_path), "--set", sets[0]])
+    r = runner.invoke(app, ["synth", str(PAPER_SPEC), "--out", str(tmp_path), "--set", sets[0]])
     assert r.exit_code == 0, r.output
-    spec = load_spec(DEFAULT_SPEC, sets)
+    spec = load_spec(PAPER_SPEC, sets)
     fl = read_artifact(tmp_path / "floquet.h5", "floquet", spec)
     syn = read_artifact(tmp_path / "synth.h5", "synth", spec)
     C = performance_output(fl["C_bar"], fl["Lambda"], fl["S"], spec.synth.W_x)

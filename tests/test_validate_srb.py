@@ -16,7 +16,7 @@ from robustgait.spec import GaitSpec, load_spec
 from robustgait.validation.metrics import recovery_time_s, wilson_interval
 from robustgait.validation.srb import run_srb_trial
 from robustgait.validation.trial import PositionReferenceError
-from tests.conftest import DEFAULT_SPEC
+from tests.conftest import PAPER_SPEC
 
 ATOL_ORBIT = 1e-8  # undisturbed run from the orbit: Newton residual 1e-14 grows at most ~1/rho
 CONE_TOL_N = 1e-7  # daqp's primal feasibility tolerance on forces of ~60 N
@@ -25,7 +25,7 @@ CONE_TOL_N = 1e-7  # daqp's primal feasibility tolerance on forces of ~60 N
 def _spec(**scenarios) -> GaitSpec:
     from robustgait.spec import load_spec
 
-    base = load_spec(DEFAULT_SPEC)
+    base = load_spec(PAPER_SPEC)
     return base.model_copy(update={"scenarios": {**base.scenarios, **scenarios}})
 
 
@@ -102,7 +102,7 @@ def test_validate_cli_writes_groups_and_plots(pipeline):
         app,
         [
             "validate",
-            str(DEFAULT_SPEC),
+            str(PAPER_SPEC),
             "--out",
             str(pipeline),
             "--scenario",
@@ -142,7 +142,7 @@ def test_validate_cli_writes_groups_and_plots(pipeline):
     ],
 )
 def test_bad_scenarios_are_one_line_errors(tmp_path, args, needle):
-    r = CliRunner().invoke(app, ["validate", str(DEFAULT_SPEC), "--out", str(tmp_path), *args])
+    r = CliRunner().invoke(app, ["validate", str(PAPER_SPEC), "--out", str(tmp_path), *args])
     assert r.exit_code == 2, r.output
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.output
@@ -182,7 +182,7 @@ def test_robust_term_is_limited_in_size_not_direction(orbit, loop):
 def test_touchdown_reanchoring_is_refused_on_the_template(orbit, loop) -> None:
     """``mpc.position_reference = "touchdown"`` is the A1 loop's mode: the template has no
     touchdown re-anchoring, so it refuses the spec instead of running it as "absolute"."""
-    spec = load_spec(DEFAULT_SPEC, overrides=["mpc.position_reference=touchdown"])
+    spec = load_spec(PAPER_SPEC, overrides=["mpc.position_reference=touchdown"])
     law = RobustLaw.zero(orbit.Z, loop.sched.contact_table())
     with pytest.raises(PositionReferenceError, match="A1 layered loop only") as info:
         run_srb_trial(spec, spec.scenario("flat"), law, orbit.Z[0], loop=loop)
@@ -196,7 +196,7 @@ def test_touchdown_reanchoring_is_refused_before_any_work(tmp_path, mode) -> Non
     scenario = "push_moderate" if mode[:1] == ["--sweep"] else "random_force"
     r = CliRunner().invoke(
         app,
-        ["validate", str(DEFAULT_SPEC), "--out", str(tmp_path), "--plant", "srb", "--scenario",
+        ["validate", str(PAPER_SPEC), "--out", str(tmp_path), "--plant", "srb", "--scenario",
          scenario, "--set", "mpc.position_reference=touchdown", *mode],
     )  # fmt: skip
     assert r.exit_code == 2, r.output

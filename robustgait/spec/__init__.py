@@ -20,10 +20,11 @@ from robustgait.spec.load import (
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
 from robustgait.spec.scenario import Scenario
 from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plant, Robot, Synth
+from robustgait.spec.tune import Tune
 
 __all__ = [
     "LEG_NAMES", "MPC", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet", "Gait",
-    "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth",
+    "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth", "Tune",
     "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "load_spec",
     "spec_sha256",
 ]

@@ -8,6 +8,7 @@ from robustgait.spec.base import SpecError, _Frozen
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
 from robustgait.spec.scenario import Scenario
 from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plant, Robot, Synth
+from robustgait.spec.tune import Tune
 
 
 class GaitSpec(_Frozen):
@@ -19,6 +20,7 @@ class GaitSpec(_Frozen):
     mpc: MPC = MPC()
     plant: Plant = Plant()
     orbit: Orbit = Orbit()
+    tune: Tune = Tune()
     linearize: Linearize = Linearize()
     floquet: Floquet = Floquet()
     synth: Synth = Synth()

@@ -71,6 +71,7 @@ def load_spec(path: str | Path, overrides: list[str] | None = None) -> GaitSpec:
 # scenario makes nothing stale.
 _GAIT_SECTIONS = ("name", "robot", "gait", "mpc", "plant", "orbit")
 STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
+    "tune": (*_GAIT_SECTIONS, "tune"),
     "gait": _GAIT_SECTIONS,
     "linearize": (*_GAIT_SECTIONS, "linearize"),
     "floquet": (*_GAIT_SECTIONS, "linearize", "floquet"),

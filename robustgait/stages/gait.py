@@ -1,6 +1,7 @@
 """Stage ``gait``: the nominal MPC's periodic orbit (Assumptions 1-2).
 
-Reads the spec only; writes ``gait.h5`` (docs/design.md §6).
+Reads the spec as resolved by ``tune.h5`` (the pipeline applies the chosen design); writes
+``gait.h5`` (docs/design.md §6).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ NAME = "gait"
 #: A relative orbit (re-anchored MPC) whose mean speed misses the command by more than this
 #: fraction is reported: 1e4 on the velocity trotted at 0.41 m/s for 0.5 commanded.
 SPEED_WARN_FRACTION = 0.02
-UPSTREAM: tuple[str, ...] = ()
+UPSTREAM: tuple[str, ...] = ("tune",)
 
 
 def absolute_states(loop: TemplateLoop, Z: np.ndarray) -> np.ndarray:

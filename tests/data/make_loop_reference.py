@@ -25,7 +25,7 @@ from robustgait.spec import GaitSpec, load_spec
 from robustgait.validation.a1 import build_scene
 
 ROOT = Path(__file__).resolve().parents[2]
-SPEC = ROOT / "gaits" / "trot_0p5.toml"
+SPEC = ROOT / "gaits" / "paper" / "trot_0p5.toml"
 OUT = Path(__file__).with_name("loop_reference.npz")
 SECONDS = 1.0
 EVERY = 2  # keep qpos every 2 ms (the fixture stays small)

@@ -1,0 +1,181 @@
+"""The tune stage: its periodic H2 norm against independent computations, the survival output,
+its refusals, its cache and hash, and the paper's spec reproducing the paper's gains."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
+from robustgait.analysis.tune import Budgets, design_key
+from robustgait.analysis.tune.output import survival_output
+from robustgait.assemble import apply_design, design_of, tune_norm
+from robustgait.cli import app
+from robustgait.model.invariance import generators
+from robustgait.spec import load_spec
+from tests.conftest import PAPER_SPEC, ROOT, TUNED_SPEC
+
+UNIT = Budgets(1.0, 1.0, 1.0, 1.0)
+
+
+def _system(spec, loop, orbit, exact_lin, budgets):
+    legs = [loop.sched.stance_legs(k) for k in range(loop.M)]
+    hips = np.asarray(spec.robot.hip_offsets_m)[:, :2]
+    C = survival_output(orbit.Z, legs, hips, budgets)
+    return exact_lin.A_cl, exact_lin.E, C
+
+
+def test_survival_output_is_translation_invariant(spec, loop, orbit, exact_lin) -> None:
+    _A, _E, C = _system(spec, loop, orbit, exact_lin, UNIT)
+    assert np.abs(C @ generators(C.shape[2])).max() < 1e-15
+
+
+def test_periodic_h2_matches_brute_force_covariance_iteration(spec, loop, orbit, exact_lin) -> None:
+    A, E, C = _system(spec, loop, orbit, exact_lin, UNIT)
+    G = E * 50.0
+    h2 = periodic_h2(A, G, C)
+    assert h2.certified and h2.closure < 1e-10
+    # independent: iterate the covariance from zero until it is periodic (rho = 0.79/period)
+    P = np.zeros(A.shape[1:])
+    for _ in range(300):
+        acc = 0.0
+        for k in range(A.shape[0]):
+            acc += np.trace(C[k] @ P @ C[k].T)
+            P = A[k] @ P @ A[k].T + G[k] @ G[k].T
+    assert h2.norm_sq == pytest.approx(acc / A.shape[0], rel=1e-9)
+
+
+def test_shaped_disturbance_limits(spec, loop, orbit, exact_lin) -> None:
+    A, E, C = _system(spec, loop, orbit, exact_lin, UNIT)
+    white = periodic_h2(A, E, C).norm_sq
+    assert periodic_h2(*shaped(A, E, C, 0.0)).norm_sq == pytest.approx(white, rel=1e-10)
+    slow = periodic_h2(*shaped(A, E, C, 0.9)).norm_sq
+    assert slow > white  # a slow force builds up a larger velocity error than white noise
+
+
+def test_paper_design_velocity_response_matches_the_measured_numbers(
+    spec, loop, orbit, exact_lin
+) -> None:
+    """rms horizontal velocity per unit white force, measured on main before the tune stage:
+    2.5e-3 (x) and 3.0e-3 (y) for the paper's design."""
+    A, E, C = _system(spec, loop, orbit, exact_lin, UNIT)
+    rows = periodic_h2(A, E, C).per_row_sq
+    assert np.sqrt(rows[0]) == pytest.approx(2.5e-3, rel=0.04)
+    assert np.sqrt(rows[1]) == pytest.approx(3.0e-3, rel=0.04)
+
+
+def test_apply_design_round_trips_and_keys_depend_on_the_design() -> None:
+    s = load_spec(TUNED_SPEC)
+    d = design_of(s)
+    assert d.friction_mu == pytest.approx(s.tune.plant_friction_mu - s.tune.friction_margin)
+    d2 = replace(d, q_v=1e5)
+    s2 = apply_design(s, d2)
+    assert s2.mpc.Q_diag[3:5] == [1e5, 1e5] and s2.mpc.Q_diag[2] == s.mpc.Q_diag[2]
+    assert design_of(s2) == d2
+    assert design_key(d, "c") != design_key(d2, "c") != design_key(d2, "c2")
+    assert d.with_vector(d.vector()) == d
+    assert tune_norm(s).correlation == pytest.approx(np.exp(-s.gait.dt_s / 0.5))
+
+
+def _tune(args: list[str]):
+    return CliRunner().invoke(app, ["tune", *args])
+
+
+@pytest.mark.slow
+def test_tune_refuses_a_design_that_lags_its_speed(tmp_path) -> None:
+    """A re-anchored MPC with the paper's velocity weight trots at 0.41 m/s for 0.5."""
+    r = _tune(
+        [str(PAPER_SPEC), "--out", str(tmp_path), "--set", "tune.search=true",
+         "--set", 'tune.references=["reanchored"]', "--set", "tune.max_evaluations=1"]
+    )  # fmt: skip
+    assert r.exit_code == 2, r.output
+    assert "no feasible design" in r.output and "off the command" in r.output
+    assert not (tmp_path / "tune.h5").exists()
+
+
+@pytest.mark.slow
+def test_an_evaluation_without_an_orbit_is_infeasible_with_its_reason() -> None:
+    from robustgait.stages.tune import _NoCache, evaluator
+
+    s = load_spec(PAPER_SPEC)
+    e = evaluator(s, _NoCache())(replace(design_of(s), friction_mu=0.05))
+    assert not e.feasible and e.reason.startswith("no orbit") and not np.isfinite(e.h2)
+
+
+@pytest.mark.slow
+def test_tune_caches_every_evaluation_by_its_hash(tmp_path) -> None:
+    over = ['tune.references=["absolute"]', "tune.max_evaluations=3"]
+    sets = [a for o in over for a in ("--set", o)]
+    r = _tune([str(TUNED_SPEC), "--out", str(tmp_path), *sets])
+    assert r.exit_code == 0, r.output
+    cache = tmp_path / "tune-cache"
+    first = sorted(cache.iterdir())
+    with h5py.File(tmp_path / "tune.h5") as h:
+        keys = json.loads(h["evaluations"].attrs["keys_json"])
+        wall = h["evaluations/wall_s"][()]
+        chosen = json.loads(h.attrs["chosen_json"])
+    assert {f"{k}.json" for k in keys} == {p.name for p in first}
+    # a second run computes nothing: every evaluation comes from the cache, bit for bit
+    r = _tune([str(TUNED_SPEC), "--out", str(tmp_path), *sets])
+    assert r.exit_code == 0, r.output
+    with h5py.File(tmp_path / "tune.h5") as h:
+        assert np.array_equal(h["evaluations/wall_s"][()], wall)
+        assert json.loads(h.attrs["chosen_json"]) == chosen
+    assert sorted(cache.iterdir()) == first
+    # a damaged cache file is recomputed, not trusted
+    first[0].write_text("{")
+    assert _tune([str(TUNED_SPEC), "--out", str(tmp_path), *sets]).exit_code == 0
+    json.loads(first[0].read_text())
+    # a field the evaluation reads changes every key; synth's fields change none
+    from robustgait.artifacts import is_current
+
+    art = tmp_path / "tune.h5"
+    assert is_current(art, "tune", load_spec(TUNED_SPEC, [*over, "synth.W_v=1e-3"]))
+    assert not is_current(art, "tune", load_spec(TUNED_SPEC, [*over, "tune.budget_reach_m=0.2"]))
+
+
+def test_the_stage_chain_starts_with_tune() -> None:
+    from robustgait.pipeline import ORDER
+    from robustgait.stages import gait
+
+    assert ORDER[0] == "tune" and gait.UPSTREAM == ("tune",)
+
+
+def test_paper_spec_reproduces_the_paper_gains(pipeline: Path) -> None:
+    """The paper's spec (no search) gives the gains main gave before the tune stage existed."""
+    ref = np.load(ROOT / "tests" / "data" / "paper_gains.npz")
+    with h5py.File(pipeline / "synth.h5") as h:
+        for norm in ("h2", "hinf"):
+            K = h[f"{norm}/K"][()]
+            assert np.abs(K - ref[f"{norm}_K"]).max() <= 1e-9 * max(
+                1.0, np.abs(ref[f"{norm}_K"]).max()
+            )
+    with h5py.File(pipeline / "tune.h5") as h:
+        assert not h.attrs["search"] and h.attrs["evaluations"] == 1
+
+
+@pytest.mark.slow
+def test_the_shipped_gait_tunes_and_every_later_stage_uses_the_choice(tmp_path) -> None:
+    r = CliRunner().invoke(app, ["run", str(TUNED_SPEC), "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    with h5py.File(tmp_path / "tune.h5") as h:
+        chosen = json.loads(h.attrs["chosen_json"])
+        assert (
+            h.attrs["chosen_feasible"]
+            and h.attrs["chosen_h2"] < json.loads(h.attrs["start_h2_json"])["absolute"]
+        )
+    with h5py.File(tmp_path / "gait.h5") as h:
+        used = json.loads(h.attrs["spec_json"])
+        speed = h.attrs["mean_speed_mps"]
+    assert used["mpc"]["position_reference"] == chosen["position_reference"]
+    assert used["mpc"]["Q_diag"][3] == chosen["q_v"]
+    assert used["gait"]["raibert_gain_s"] == chosen["raibert_gain_s"]
+    assert abs(speed - 0.5) <= 0.01 * 0.5
+    with h5py.File(tmp_path / "synth.h5") as h:
+        assert h["h2"].attrs["status"] == "optimal"
