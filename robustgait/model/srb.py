@@ -115,18 +115,73 @@ def srb_step(
     substeps: int,
 ) -> np.ndarray:
     """One sample of the nonlinear plant (eq. 1) with zero-order-hold u and w: RK4 with
-    substeps. ``feet`` (4, 3) are world foot positions; swing legs must have zero force."""
+    substeps (the kernel :func:`srb_rk4`, real or complex). ``feet`` (4, 3) are world foot
+    positions; swing legs must have zero force."""
     f = u.reshape(4, 3)
     f_contact = f.sum(axis=0)
     pf_sum = cross(feet, f).sum(axis=0)
     f_sum = f_contact + w
-    h = dt_s / substeps
+    dtype = np.result_type(x, f_sum, pf_sum, np.float64)
+    p = params
+    return srb_rk4(
+        p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, np.asarray(x, dtype),
+        np.asarray(f_sum, dtype), np.asarray(f_contact, dtype), np.asarray(pf_sum, dtype),
+        dt_s / substeps, substeps,
+    )  # fmt: skip
+
+
+@kernel
+def _rhs_into(m, g, J, Jinv, x, f_sum, f_c, pf, out):  # fmt: skip
+    """Kernel of :func:`srb_rhs` (eq. 1-2) into ``out`` (12,), real or complex."""
+    r0, r1, r2 = x[0], x[1], x[2]
+    for i in range(3):
+        out[i] = x[3 + i]
+        out[3 + i] = f_sum[i] / m
+    out[5] = out[5] - g
+    tau0 = pf[0] - (r1 * f_c[2] - r2 * f_c[1])
+    tau1 = pf[1] - (r2 * f_c[0] - r0 * f_c[2])
+    tau2 = pf[2] - (r0 * f_c[1] - r1 * f_c[0])
+    cr, sr = np.cos(x[6]), np.sin(x[6])
+    cp, sp = np.cos(x[7]), np.sin(x[7])
+    cy, sy = np.cos(x[8]), np.sin(x[8])
+    R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    R20, R21, R22 = -sp, cp * sr, cp * cr
+    w0, w1, w2 = x[9], x[10], x[11]
+    tt = np.tan(x[7])
+    out[6] = w0 + sr * tt * w1 + cr * tt * w2
+    out[7] = cr * w1 - sr * w2
+    out[8] = (sr * w1 + cr * w2) / cp
+    Jw0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
+    Jw1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
+    Jw2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
+    b0 = R00 * tau0 + R10 * tau1 + R20 * tau2 - (w1 * Jw2 - w2 * Jw1)
+    b1 = R01 * tau0 + R11 * tau1 + R21 * tau2 - (w2 * Jw0 - w0 * Jw2)
+    b2 = R02 * tau0 + R12 * tau1 + R22 * tau2 - (w0 * Jw1 - w1 * Jw0)
+    for i in range(3):
+        out[9 + i] = Jinv[i, 0] * b0 + Jinv[i, 1] * b1 + Jinv[i, 2] * b2
+
+
+@kernel
+def srb_rk4(m, g, J, Jinv, x, f_sum, f_c, pf, h, substeps):  # fmt: skip
+    """RK4 of :func:`srb_rhs` over ``substeps`` steps of ``h`` from ``x`` (real or complex,
+    for the complex-step Jacobians); returns the new state."""
+    x = x.copy()
+    k1, k2, k3, k4 = np.empty_like(x), np.empty_like(x), np.empty_like(x), np.empty_like(x)
+    xt = np.empty_like(x)
     for _ in range(substeps):
-        k1 = srb_rhs(params, x, f_sum, f_contact, pf_sum)
-        k2 = srb_rhs(params, x + 0.5 * h * k1, f_sum, f_contact, pf_sum)
-        k3 = srb_rhs(params, x + 0.5 * h * k2, f_sum, f_contact, pf_sum)
-        k4 = srb_rhs(params, x + h * k3, f_sum, f_contact, pf_sum)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        _rhs_into(m, g, J, Jinv, x, f_sum, f_c, pf, k1)
+        for i in range(12):
+            xt[i] = x[i] + 0.5 * h * k1[i]
+        _rhs_into(m, g, J, Jinv, xt, f_sum, f_c, pf, k2)
+        for i in range(12):
+            xt[i] = x[i] + 0.5 * h * k2[i]
+        _rhs_into(m, g, J, Jinv, xt, f_sum, f_c, pf, k3)
+        for i in range(12):
+            xt[i] = x[i] + h * k3[i]
+        _rhs_into(m, g, J, Jinv, xt, f_sum, f_c, pf, k4)
+        for i in range(12):
+            x[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x
 
 
