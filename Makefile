@@ -18,11 +18,11 @@ run: $(STAMP)
 	$(VENV)/bin/robustgait run $(SPEC)
 
 test: $(STAMP)
-	$(VENV)/bin/ruff check robustgait tests bench
+	$(VENV)/bin/ruff check robustgait tests bench studies
 	$(VENV)/bin/pytest
 
 test-fast: $(STAMP)
-	$(VENV)/bin/ruff check robustgait tests bench
+	$(VENV)/bin/ruff check robustgait tests bench studies
 	$(VENV)/bin/pytest -m "not slow"
 
 bench: $(STAMP)

@@ -25,8 +25,13 @@ SPEC = ROOT / "gaits" / "paper" / "trot_0p5.toml"
 RG = [sys.executable, "-m", "robustgait"]
 
 
-def q(qr, qv, qatt, qw) -> str:
-    return f"mpc.Q_diag=[{qr:g},{qr:g},3e6,{qv:g},{qv:g},1e4,{qatt:g},{qatt:g},{qatt:g},{qw:g},{qw:g},{qw:g}]"
+def q(qr: float, qv: float, qatt: float, qw: float) -> str:
+    """The override of mpc.Q_diag with these weights (z and vz keep the paper's)."""
+    Q = [qr, qr, 3e6, qv, qv, 1e4, qatt, qatt, qatt, qw, qw, qw]
+    return "mpc.Q_diag=[" + ",".join(f"{v:g}" for v in Q) + "]"
+
+
+TUNED = ["mpc.friction_mu=0.7"]
 
 
 #: name -> overrides of the paper's spec. The paper's design, the tune stage's choices at two
@@ -38,9 +43,9 @@ DESIGNS: dict[str, list[str]] = {
     "paper_qv1e3": [q(3e5, 1e3, 1e5, 5e3)],
     "paper_qatt1e6": [q(3e5, 1e4, 1e6, 5e3)],
     "reanchored_qv1e5": [q(3e5, 1e5, 1e5, 5e3), "mpc.position_reference=reanchored"],
-    "tuned_24": [q(1.09e6, 6e4, 5.19e5, 119), "gait.raibert_gain_s=0.034", "mpc.friction_mu=0.7"],
-    "tuned_mid": [q(4.21e6, 3.99e5, 1.64e6, 116), "gait.raibert_gain_s=0.033", "mpc.friction_mu=0.7"],
-    "tuned_64": [q(3.33e6, 5.16e5, 2.81e6, 217), "gait.raibert_gain_s=0.0", "mpc.friction_mu=0.7"],
+    "tuned_24": [q(1.09e6, 6e4, 5.19e5, 119), "gait.raibert_gain_s=0.034", *TUNED],
+    "tuned_mid": [q(4.21e6, 3.99e5, 1.64e6, 116), "gait.raibert_gain_s=0.033", *TUNED],
+    "tuned_64": [q(3.33e6, 5.16e5, 2.81e6, 217), "gait.raibert_gain_s=0.0", *TUNED],
 }
 
 
@@ -87,11 +92,11 @@ def main() -> None:
             ev = {k: float(h[f"evaluations/{k}"][i]) for k in ("h2", "velocity_sq", "attitude_sq",
                   "reach_sq", "speed_mps", "margin_N", "rho")}  # fmt: skip
         common = ["--controller", "normal", "--seed", str(a.seed)]
-        run(["validate", str(SPEC), "--out", str(out), "--plant", "a1", "--scenario", "random_force",
-             "--trials", str(a.a1_trials), *common, *s,
-             "--set", f"scenarios.random_force.max_N={a.a1_force:g}"])  # fmt: skip
-        run(["validate", str(SPEC), "--out", str(out), "--plant", "srb", "--scenario", "random_force",
-             "--trials", str(a.srb_trials), *common, *s])  # fmt: skip
+        force = ["--set", f"scenarios.random_force.max_N={a.a1_force:g}"]
+        for plant, n, extra in (("a1", a.a1_trials, force), ("srb", a.srb_trials, [])):
+            run(["validate", str(SPEC), "--out", str(out), "--plant", plant,
+                 "--scenario", "random_force", "--trials", str(n),
+                 *common, *s, *extra])  # fmt: skip
         a1 = successes(out / "validate" / "a1-random_force-trials.h5")
         srb = successes(out / "validate" / "srb-random_force-trials.h5")
         rows[name] = {**ev, "a1": a1.tolist(), "srb": srb.tolist()}
@@ -126,7 +131,8 @@ def plot(rows: dict, result: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
-    for ax, plant, title in zip(axes, ("a1", "srb"), ("A1 (MuJoCo)", "template (SRB)"), strict=True):
+    titles = ("A1 (MuJoCo)", "template (SRB)")
+    for ax, plant, title in zip(axes, ("a1", "srb"), titles, strict=True):
         for name, r in rows.items():
             s = np.asarray(r[plant], dtype=float)
             n, k = s.size, s.sum()
