@@ -75,7 +75,7 @@ STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
     "gait": _GAIT_SECTIONS,
     "linearize": (*_GAIT_SECTIONS, "linearize"),
     "floquet": (*_GAIT_SECTIONS, "linearize", "floquet"),
-    "synth": (*_GAIT_SECTIONS, "linearize", "floquet", "synth"),
+    "synth": (*_GAIT_SECTIONS, "tune", "linearize", "floquet", "synth"),
 }
 
 

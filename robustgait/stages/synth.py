@@ -30,15 +30,19 @@ from collections.abc import Callable
 import numpy as np
 
 from robustgait.analysis.certify import certify, closed_loop_multipliers
+from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
 from robustgait.analysis.lmi import SynthesisResult, synthesize
+from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
 from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
+from robustgait.analysis.tune import survival_output
 from robustgait.artifacts import Artifact, Group
+from robustgait.assemble import trot_schedule, tune_norm
 from robustgait.errors import UserError
 from robustgait.model import invariance
 from robustgait.spec import GaitSpec
 
 NAME = "synth"
-UPSTREAM: tuple[str, ...] = ("floquet", "linearize")
+UPSTREAM: tuple[str, ...] = ("floquet", "linearize", "gait")
 NORMS = ("h2", "hinf")
 SOLVERS = ("CLARABEL", "SCS")
 
@@ -75,11 +79,49 @@ def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, prog
     )
 
 
+def survival_law_output(spec: GaitSpec, gait: Artifact, S: np.ndarray) -> np.ndarray:
+    """C_k (M, 9, n_law) of the tune stage's survival output (velocity, attitude,
+    foothold-to-hip reach, each in its ``[tune]`` budget) in the law's coordinates."""
+    Z = gait["z_aug"]
+    sched = trot_schedule(spec)
+    legs = [sched.stance_legs(k) for k in range(sched.M)]
+    hips = np.asarray(spec.robot.hip_offsets_m, dtype=float)[:, 0:2]
+    C = survival_output(Z, legs, hips, tune_norm(spec).budgets)
+    if S.shape[0] < S.shape[1]:
+        C = C @ invariance.lift(S.shape[1])
+    return C
+
+
+def survival_bar(C: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
+    """C_bar_k = C_k Lambda_k: ``synth.output = "survival"`` designs the correction for what
+    the A1 runs out of."""
+    M = C.shape[0]
+    return np.stack([C[k % M] @ Lambda[k] for k in range(Lambda.shape[0] - 1)])
+
+
+def survival_norms(
+    spec: GaitSpec, A, B, E, C, Lambda_inv, gains: dict[str, np.ndarray]
+) -> tuple[dict[str, float], PeriodicGain]:
+    """The tune stage's certified periodic H2 norm (w -> survival output) of the normal MPC
+    and of each gain as applied, and the least norm any correction K Lambda_inv reaches when
+    v is priced at 1 / ``synth.periodic_v_budget_N`` (:mod:`robustgait.analysis.periodic_gain`)."""
+    norm = tune_norm(spec)
+    G = E * np.asarray(norm.w_scale_N)[None, None, :]
+    M = A.shape[0]
+    Li = Lambda_inv[:M]
+    out = {"normal": float(np.sqrt(periodic_h2(*shaped(A, G, C, norm.correlation)).norm_sq))}
+    for name, K in gains.items():
+        F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
+        out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, C, norm.correlation)).norm_sq))
+    W = 1.0 / spec.synth.periodic_v_budget_N
+    return out, periodic_h2_gain(A, B, G, C, Li, W, norm.correlation)
+
+
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
     fl, lin = upstream["floquet"], upstream["linearize"]
     P = int(fl.attrs["period"])
     S = fl["S"]
-    A_law, B_law, *_ = invariance.law_coordinates(
+    A_law, B_law, E_law, *_ = invariance.law_coordinates(
         S.shape[0] < S.shape[1], lin["A_cl"], lin["B"], lin["E"], lin["C"]
     )
     M = A_law.shape[0]
@@ -88,6 +130,9 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
+    C_surv = survival_law_output(spec, upstream["gait"], S)
+    if spec.synth.output == "survival":
+        C_bar = survival_bar(C_surv, fl["Lambda"])
     C_perf = performance_output(C_bar, fl["Lambda"], S, spec.synth.W_x)
     beta = float(spec.synth.sector_min)
     vertices = polytope_vertices(B_bar, E_bar, C_perf, vidx, beta)
@@ -161,4 +206,27 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
             f"(open {cert.periodic_spectral_radius_open:.4f}), {res.solve_time_s:.2f} s"
         )
         root.groups[norm] = g
+    gains = {n: root.groups[n].data["K"] for n in NORMS}
+    surv, best = survival_norms(spec, A_law, B_law, E_law, C_surv, Lambda_inv, gains)
+    for n in NORMS:
+        root.groups[n].attrs["survival_h2"] = surv[n]
+    root.attrs["survival_h2_normal"] = surv["normal"]
+    root.groups["periodic_bound"] = Group(
+        data={"K": best.K},
+        attrs={
+            "survival_h2": float(np.sqrt(best.h2.norm_sq)),
+            "v_budget_N": spec.synth.periodic_v_budget_N,
+            "rho": best.h2.rho,
+            "certified": best.h2.certified,
+            "iterations": best.iterations,
+            "meaning": "the least periodic H2 norm (w -> [survival output; v / v_budget_N]) "
+            "of any correction v = K Lambda_inv_k dz on this MPC; survival_h2 is that norm",
+        },
+    )
+    progress(
+        "survival H2 (tune's norm) of the applied loop: normal "
+        + ", ".join(f"{k} {v:.4f}" for k, v in surv.items() if k != "normal")
+        + f" against normal {surv['normal']:.4f}; the best correction within "
+        f"{spec.synth.periodic_v_budget_N:g} N reaches {np.sqrt(best.h2.norm_sq):.4f}"
+    )
     return root

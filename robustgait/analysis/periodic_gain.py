@@ -1,0 +1,101 @@
+"""A gain designed on the periodic closed loop itself: K minimizing the certified periodic H2
+norm (:mod:`robustgait.analysis.certify.periodic_h2`) of
+
+.. math:: z_{k+1} = (A_k + B_k K \\Lambda^{-1}_k) z_k + G_k w_k, \\qquad
+          y_k = [C_k; W_v K \\Lambda^{-1}_k] z_k ,
+
+the robust law of eq. (22) (``v = K Lambda_inv_k dz``, one K in the Floquet coordinates of
+Theorem 2) on the exact linearization (9), with the disturbance optionally shaped by a
+first-order filter. Theorem 3 bounds a norm over frozen vertices of the polytope (16); this
+design minimizes the norm of the periodic system the law is applied to, the quantity that
+ranks survival (the tune stage's). The gradient is the adjoint of the periodic Lyapunov
+recursion (checked against central differences in the tests); L-BFGS-B searches from K = 0
+(the normal MPC), and every iterate keeps the periodic spectral radius below 1 (a step that
+leaves the stable set is rejected by an infinite cost).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
+from scipy.optimize import minimize
+
+from robustgait.analysis.certify.periodic import periodic_product, spectral_radius
+from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, shaped
+
+
+@dataclass(frozen=True)
+class PeriodicGain:
+    K: np.ndarray  # (nu, m)
+    h2: PeriodicH2  # of the closed loop, output [C; W_v K Lambda_inv]
+    h2_open: float  # sqrt(norm_sq) of the normal MPC (K = 0)
+    iterations: int
+    message: str
+
+
+def _closed(A, B, G, C, Li, K, W_v, a):
+    F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
+    Cz = np.concatenate([C, W_v * np.einsum("ij,kjl->kil", K, Li)], axis=1)
+    return shaped(F, G, Cz, a)
+
+
+def cost_and_gradient(
+    K: np.ndarray, A, B, G, C, Li, W_v: float, a: float
+) -> tuple[float, np.ndarray]:
+    """J(K) = (1/M) sum_k tr(y-covariance) and dJ/dK by the adjoint recursion."""
+    Fa, Ga, Ca = _closed(A, B, G, C, Li, K, W_v, a)
+    M, n = A.shape[0], A.shape[1]
+    Phi = periodic_product(Fa)
+    if not spectral_radius(Phi) < 1:
+        return np.inf, np.zeros_like(K)
+    Q0 = np.zeros_like(Phi)
+    for k in range(M):
+        Q0 = Fa[k] @ Q0 @ Fa[k].T + Ga[k] @ Ga[k].T
+    P = np.empty((M + 1, *Phi.shape))
+    P[0] = solve_discrete_lyapunov(Phi, Q0)
+    for k in range(M):
+        P[k + 1] = Fa[k] @ P[k] @ Fa[k].T + Ga[k] @ Ga[k].T
+    R = np.zeros_like(Phi)
+    for k in range(M - 1, -1, -1):
+        R = Fa[k].T @ R @ Fa[k] + Ca[k].T @ Ca[k] / M
+    Q = np.empty_like(P)
+    Q[M] = Q[0] = solve_discrete_lyapunov(Phi.T, R)
+    for k in range(M - 1, 0, -1):
+        Q[k] = Fa[k].T @ Q[k + 1] @ Fa[k] + Ca[k].T @ Ca[k] / M
+    J = float(sum(np.trace(Ca[k] @ P[k] @ Ca[k].T) for k in range(M)) / M)
+    grad = np.zeros_like(K)
+    for k in range(M):
+        dF = 2.0 * (Q[k + 1] @ Fa[k] @ P[k])[:n, :n]
+        grad += B[k].T @ dF @ Li[k].T
+        grad += (2.0 / M) * W_v**2 * K @ Li[k] @ P[k][:n, :n] @ Li[k].T
+    return J, grad
+
+
+def periodic_h2_gain(
+    A: np.ndarray,
+    B: np.ndarray,
+    G: np.ndarray,
+    C: np.ndarray,
+    Lambda_inv: np.ndarray,
+    W_v: float,
+    a: float,
+    maxiter: int = 300,
+) -> PeriodicGain:
+    """The gain of least periodic H2 norm (module docstring); A (M,n,n), B (M,n,nu),
+    G (M,n,nw) = E diag(w_scale), C (M,nz,n), Lambda_inv (>= M, m, n)."""
+    M = A.shape[0]
+    Li = np.asarray(Lambda_inv)[:M]
+    nu, m = B.shape[2], Li.shape[1]
+
+    def fun(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        J, g = cost_and_gradient(theta.reshape(nu, m), A, B, G, C, Li, W_v, a)
+        return J, g.ravel()
+
+    res = minimize(fun, np.zeros(nu * m), jac=True, method="L-BFGS-B",
+                   options={"maxiter": maxiter})  # fmt: skip
+    K = res.x.reshape(nu, m)
+    h2 = periodic_h2(*_closed(A, B, G, C, Li, K, W_v, a))
+    open_ = periodic_h2(*_closed(A, B, G, C, Li, np.zeros_like(K), W_v, a))
+    return PeriodicGain(K, h2, float(np.sqrt(open_.norm_sq)), int(res.nit), str(res.message))
