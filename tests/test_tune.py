@@ -179,3 +179,29 @@ def test_the_shipped_gait_tunes_and_every_later_stage_uses_the_choice(tmp_path) 
     assert abs(speed - 0.5) <= 0.01 * 0.5
     with h5py.File(tmp_path / "synth.h5") as h:
         assert h["h2"].attrs["status"] == "optimal"
+
+
+def test_periodic_gain_gradient_matches_central_differences(spec, loop, orbit, exact_lin) -> None:
+    from robustgait.analysis.periodic_gain import cost_and_gradient
+
+    A, E, C = _system(spec, loop, orbit, exact_lin, Budgets(0.5, 0.2, 0.5, 0.1))
+    B, n = exact_lin.B, A.shape[1]
+    Li = np.stack([np.eye(n)] * A.shape[0])
+    rng = np.random.default_rng(3)
+    K, D = rng.standard_normal((12, n)) * 5.0, rng.standard_normal((12, n))
+    J, g = cost_and_gradient(K, A, B, E * 50.0, C, Li, 0.05, 0.98)
+    h = 1e-4
+    Jp, _ = cost_and_gradient(K + h * D, A, B, E * 50.0, C, Li, 0.05, 0.98)
+    Jm, _ = cost_and_gradient(K - h * D, A, B, E * 50.0, C, Li, 0.05, 0.98)
+    assert np.sum(g * D) == pytest.approx((Jp - Jm) / (2 * h), rel=1e-6)
+
+
+def test_periodic_gain_never_does_worse_than_the_normal_mpc(spec, loop, orbit, exact_lin) -> None:
+    from robustgait.analysis.periodic_gain import periodic_h2_gain
+
+    A, E, C = _system(spec, loop, orbit, exact_lin, Budgets(0.5, 0.2, 0.5, 0.1))
+    n = A.shape[1]
+    Li = np.stack([np.eye(n)] * A.shape[0])
+    r = periodic_h2_gain(A, exact_lin.B, E * 50.0, C, Li, 0.01, 0.98, maxiter=30)
+    assert r.h2.certified and r.h2.rho < 1
+    assert np.sqrt(r.h2.norm_sq) <= r.h2_open + 1e-12

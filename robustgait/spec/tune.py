@@ -12,7 +12,7 @@ from robustgait.spec.base import Vec3, _Frozen
 class Tune(_Frozen):
     """Choose the MPC's Q entries (r, rdot, attitude, omega), its position reference, the
     Raibert gain and its friction coefficient by the certified H2 norm of the normal MPC's
-    periodic closed loop from w to a survival-aligned output (docs/design.md §3e).
+    periodic closed loop from w to a survival-aligned output (docs/design.md §7).
 
     With ``search = false`` the stage evaluates the spec's own design once and passes it on
     unchanged (the paper's specs). With ``search = true`` the spec's values are the start of
