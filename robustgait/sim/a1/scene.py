@@ -9,11 +9,27 @@ from pathlib import Path
 import mujoco
 
 from robustgait.model.a1_names import ModelNameError, check_a1_names
+from robustgait.sim.a1.checks import check_floor, check_torque_motors
 from robustgait.sim.a1.mjcf import a1_mjcf
 from robustgait.sim.a1.params import A1Params, Payload
 from robustgait.sim.terrain import BlockTerrain, generate_blocks
 
-__all__ = ["load_model", "load_scene"]
+__all__ = ["check_scene", "load_model", "load_scene"]
+
+
+def _one_line(exc: BaseException, default: str) -> str:
+    """MuJoCo's multi-line message (an XML error puts the line number on its second line) as
+    one line."""
+    text = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+    return text or default
+
+
+def check_scene(model: mujoco.MjModel, source: str = "the A1 model") -> None:
+    """Every check an A1 scene must pass: the names, torque motors and a floor under the feet
+    (:mod:`robustgait.sim.a1.checks`); one-line errors that name the fix."""
+    check_a1_names(model, source)
+    check_torque_motors(model, source)
+    check_floor(model, source)
 
 
 def load_model(
@@ -37,7 +53,8 @@ def load_scene(
     Another MJCF gets the same block terrain (world boxes named ``block_NNNN``, colliding with
     the robot only) and payload (a welded box body ``payload`` on ``trunk``) added with
     ``mujoco.MjSpec``; it must use the names of :mod:`robustgait.model.a1_names`, checked here
-    so that a missing one is a one-line :class:`ModelNameError`.
+    so that a missing one is a one-line :class:`ModelNameError`; its actuators must be torque
+    motors and a floor must lie under its feet (:func:`check_scene`).
     """
     if model_path is None:
         return load_model(terrain=terrain, payload=payload)
@@ -47,8 +64,9 @@ def load_scene(
     try:
         mspec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
-        raise ModelNameError(f"--model {path}: not a loadable MJCF ({first})") from None
+        raise ModelNameError(
+            f"--model {path}: not a loadable MJCF ({_one_line(exc, 'parse error')})"
+        ) from None
     if mspec.body("trunk") is None:
         raise ModelNameError(
             f"{path} has no body named 'trunk'; rename it in the MJCF or use a model with the "
@@ -84,6 +102,8 @@ def load_scene(
     try:
         model = mspec.compile()
     except ValueError as exc:
-        raise ModelNameError(f"--model {path}: does not compile ({exc})") from None
-    check_a1_names(model, str(path))
+        raise ModelNameError(
+            f"--model {path}: does not compile ({_one_line(exc, 'compile error')})"
+        ) from None
+    check_scene(model, str(path))
     return model
