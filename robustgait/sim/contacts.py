@@ -59,8 +59,10 @@ def scan_contacts(
     ``limits`` = (penetration tolerance, squared foot-zone radius, blocks fail (0/1)).
     ``f_out`` (4, 3) gets the sum over each foot's contacts with the world of
     ``frameᵀ f_contact`` (the force acts on geom2 as MuJoCo gives it, on geom1 with the
-    opposite sign). ``touch`` (3,) gets (robot geom, world geom, stumbles): the first contact,
-    in MuJoCo's order, of a non-foot robot geom with the world that counts as a failure
+    opposite sign); a foot's contacts are those of its foot geom and those of any other robot
+    geom whose contact point lies inside the foot zone (the nearest foot's). ``touch`` (3,)
+    gets (robot geom, world geom, stumbles): the first contact, in MuJoCo's order, of a
+    non-foot robot geom with the world, outside every foot zone, that counts as a failure
     (-1, -1 if none) and the number of calf-on-block contacts before it (the rules of
     :meth:`robustgait.sim.measure.SRBMeasure.ground_touches`).
     """
@@ -78,13 +80,23 @@ def scan_contacts(
         robot1, robot2 = c1 >= 0 or c1 <= CALF, c2 >= 0 or c2 <= CALF
         if robot1 == robot2:
             continue
-        # Foot forces: a foot against the world.
+        # Foot forces: a foot against the world, or any robot geom touching it inside a foot's
+        # zone (a lower-calf capsule that carries the load next to the foot sphere).
         foot = c2 if c2 >= 0 else c1
+        if foot < 0:
+            best = zone2
+            for k in range(4):
+                s = 0.0
+                for j in range(3):
+                    d = site_xpos[foot_sites[k], j] - pos[i, j]
+                    s += d * d
+                if s <= zone2 and (foot < 0 or s < best):
+                    foot, best = k, s
         if foot >= 0:
             adr = efc_address[i]
             if adr >= 0:
                 n = min(dim[i], 3)
-                sign = 1.0 if c2 >= 0 else -1.0
+                sign = 1.0 if robot2 else -1.0
                 for j in range(3):
                     s = 0.0
                     for r in range(n):
@@ -96,16 +108,6 @@ def scan_contacts(
         # Fall criterion: a non-foot robot geom that really touches the world, away from feet.
         if dist[i] >= -tol:
             continue
-        near_foot = False
-        for k in range(4):
-            s = 0.0
-            for j in range(3):
-                d = site_xpos[foot_sites[k], j] - pos[i, j]
-                s += d * d
-            if s <= zone2:
-                near_foot = True
-        if near_foot:
-            continue
         g_robot, g_world = (g1, g2) if robot1 else (g2, g1)
         if classes[g_robot] == CALF and classes[g_world] == BLOCK and not blocks_fail:
             touch[2] += 1
@@ -113,4 +115,3 @@ def scan_contacts(
         touch[0] = g_robot
         touch[1] = g_world
         failed = True
-

@@ -192,6 +192,9 @@ class SRBMeasure:
 
         The same sum as a plain loop over ``mj_contactForce`` (``tests/reference/contacts.py``),
         with the geom lookups precomputed; works for any friction cone (``mj_contactForce``).
+        A foot's force is that of every robot geom's contact with the world inside its foot
+        zone (:data:`FOOT_ZONE_M`), not only the foot geom's: on a model whose lower calf
+        carries the load next to the foot sphere, the foot geom alone misses most of it.
         Read after ``mj_step2`` (trap 14).
         """
         out[:] = 0.0
@@ -202,17 +205,30 @@ class SRBMeasure:
         wrench, frames = self._wrench, con.frame
         foot, robot = self._foot_l, self._robot_l  # Python lists: cheap per-contact lookups
         for i, g1, g2 in zip(range(n), con.geom1.tolist(), con.geom2.tolist(), strict=True):
-            k1, k2 = foot[g1], foot[g2]
-            if k1 < 0 and k2 < 0:
+            if robot[g1] == robot[g2]:
                 continue
+            k = foot[g2] if robot[g2] else foot[g1]
+            if k < 0:
+                k = self._foot_zone_of(data, con.pos[i])
+                if k < 0:
+                    continue
             mujoco.mj_contactForce(self.model, data, i, wrench)
             f_world = frames[i].reshape(3, 3).T @ wrench[:3]
             # The contact force acts on geom2 as given and on geom1 with the opposite sign.
-            if k2 >= 0 and not robot[g1]:
-                out[k2] += f_world
-            elif k1 >= 0 and not robot[g2]:
-                out[k1] -= f_world
+            if robot[g2]:
+                out[k] += f_world
+            else:
+                out[k] -= f_world
         return out
+
+    def _foot_zone_of(self, data: mujoco.MjData, point: np.ndarray) -> int:
+        """The leg whose foot zone (:data:`FOOT_ZONE_M` beyond the foot radius) holds
+        ``point``, the nearest if several; -1 if none."""
+        d = data.site_xpos[self.foot_sites] - point
+        d2 = np.einsum("ij,ij->i", d, d)
+        k = int(np.argmin(d2))
+        zone = self.foot_radius_m + FOOT_ZONE_M
+        return k if float(d2[k]) <= zone * zone else -1
 
     def ground_touches(self, data: mujoco.MjData) -> tuple[int, int, int]:
         """Non-foot robot geoms touching the world, split as the validation counts them.

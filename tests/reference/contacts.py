@@ -61,19 +61,34 @@ def ground_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[str]:
 def foot_forces_world(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """Ground-reaction forces on the four feet, (4, 3) in world axes, legs in ``LEGS`` order.
 
-    Sums every contact between a foot geom and a world geom. Read after ``mj_step2`` (trap 14 of
-    docs/design.md), when ``efc_force`` belongs to the step just taken.
+    Sums every contact between a robot geom and a world geom that is a foot's: the foot geom's
+    own, and any other robot geom's whose contact point lies within the foot radius plus
+    ``FOOT_ZONE_M`` of a foot-site centre (the nearest one). Read after ``mj_step2`` (trap 14
+    of docs/design.md), when ``efc_force`` belongs to the step just taken.
     """
+    from robustgait.sim.measure import FOOT_ZONE_M
+
     foot_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot") for leg in LEGS]
+    sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in LEGS]
+    zone_m = float(model.geom_size[foot_ids[0], 0]) + FOOT_ZONE_M
+    robot = _robot_geom_mask(model)
     out = np.zeros((4, 3))
     wrench = np.zeros(6)
     for i in range(data.ncon):
         g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
-        for k, gid in enumerate(foot_ids):
-            if gid in (g1, g2):
-                mujoco.mj_contactForce(model, data, i, wrench)
-                # Contact frame rows: normal (from geom1 to geom2), two tangents; the force acts
-                # on geom2 with this sign and on geom1 with the opposite one.
-                f_world = data.contact.frame[i].reshape(3, 3).T @ wrench[:3]
-                out[k] += f_world if gid == g2 else -f_world
+        if robot[g1] == robot[g2]:
+            continue
+        g_robot = g2 if robot[g2] else g1
+        if g_robot in foot_ids:
+            k = foot_ids.index(g_robot)
+        else:
+            dist = [float(np.linalg.norm(data.site_xpos[s] - data.contact.pos[i])) for s in sites]
+            k = int(np.argmin(dist))
+            if dist[k] > zone_m:
+                continue
+        mujoco.mj_contactForce(model, data, i, wrench)
+        # Contact frame rows: normal (from geom1 to geom2), two tangents; the force acts on
+        # geom2 with this sign and on geom1 with the opposite one.
+        f_world = data.contact.frame[i].reshape(3, 3).T @ wrench[:3]
+        out[k] += f_world if g_robot == g2 else -f_world
     return out
