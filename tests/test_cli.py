@@ -236,3 +236,16 @@ def test_adding_a_scenario_makes_nothing_stale(tmp_path, pipeline):
         _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     r = invoke("run", SPEC, "--out", str(tmp_path), "--set", "scenarios.mine.kind=none")
     assert r.exit_code == 0 and r.output.count("current") == 4, r.output
+
+
+@pytest.mark.parametrize(
+    ("command", "override", "field"),
+    [
+        (["synth"], "synth.W_v=nan", "synth.W_v"),
+        (["validate", "--scenario", "push"], "scenarios.push.peak_N=inf", "peak_N"),
+    ],
+)
+def test_non_finite_values_are_one_line(tmp_path, command, override, field):
+    r = invoke(command[0], SPEC, *command[1:], "--out", str(tmp_path), "--set", override)
+    _one_line_error(r, field, "finite number")
+    assert not list(tmp_path.iterdir())

@@ -42,3 +42,29 @@ def test_bad_toml_syntax(tmp_path):
     p.write_text("name = \n")
     with pytest.raises(SpecError, match="not valid TOML"):
         load_spec(p)
+
+
+@pytest.mark.parametrize(
+    ("override", "field", "value"),
+    [
+        ("scenarios.push.peak_N=inf", "scenarios.push.peak_N", "inf"),
+        ("gait.speed_mps=nan", "gait.speed_mps", "nan"),  # NaN passes `ge=0`: it compares false
+        ("synth.W_v=nan", "synth.W_v", "nan"),  # a union (scalar or 12 entries)
+        ("synth.W_v=[0,0,0,0,0,0,0,0,0,0,0,-inf]", "synth.W_v.11", "-inf"),
+        ("synth.W_x=[0,0,0,0,0,0,nan,0,0,0,0,0]", "synth.W_x.6", "nan"),
+        ("robot.inertia_kgm2=[[inf,0,0],[0,1,0],[0,0,1]]", "robot.inertia_kgm2.0.0", "inf"),
+        ("validate.v_max_N=inf", "validate.v_max_N", "inf"),
+    ],
+)
+def test_non_finite_numbers_are_refused_everywhere(override, field, value):
+    with pytest.raises(SpecError) as exc:
+        load_spec(ROOT / "gaits" / "trot_0p5.toml", [override])
+    msg = str(exc.value)
+    assert f"field '{field}' is {value}; give a finite number" in msg, msg
+
+
+def test_non_finite_numbers_in_the_toml_file_are_refused(tmp_path):
+    path = tmp_path / "inf.toml"
+    path.write_text('name = "inf"\n[scenarios.push]\nkind = "push"\npeak_N = inf\n')
+    with pytest.raises(SpecError, match="'scenarios.push.peak_N' is inf"):
+        load_spec(path)

@@ -16,7 +16,11 @@ class SpecError(UserError, ValueError):
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    # allow_inf_nan=False: every float of every section (lists included) must be finite; an
+    # inf or NaN passes most bounds checks silently (NaN compares false) or runs as a number.
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False
+    )
 
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]

@@ -13,10 +13,22 @@ from pydantic import ValidationError
 from robustgait.spec.base import SpecError
 from robustgait.spec.gait_spec import GaitSpec
 
+_UNION_BRANCHES = frozenset({"float", "int", "str", "bool", "list[float]"})
+"""Tags pydantic puts in an error's location for the branch of a union (``W_v: float |
+Vec12``): not part of the field's dotted name."""
+
 
 def _format_error(err: ValidationError, source: str) -> str:
-    e = err.errors()[0]
-    loc = ".".join(str(p) for p in e["loc"]) or "spec"
+    errors = err.errors()
+    # A non-finite number inside one branch of a union is the real problem, not the other
+    # branch's type mismatch that pydantic lists first.
+    e = next((x for x in errors if x["type"] == "finite_number"), errors[0])
+    loc = ".".join(str(p) for p in e["loc"] if p not in _UNION_BRANCHES) or "spec"
+    if e["type"] == "finite_number":
+        return (
+            f"{source}: field '{loc}' is {e['input']}; give a finite number (inf and nan are "
+            "refused everywhere in the spec)"
+        )
     if e["type"] == "extra_forbidden":
         return f"{source}: unknown field '{loc}'; remove it or check its spelling"
     if e["type"] == "missing":
