@@ -139,9 +139,15 @@ class CampaignFiles:
     """The files of one campaign (:class:`robustgait.stages.validate.CampaignIO`)."""
 
     def __init__(
-        self, spec: GaitSpec, out_dir: Path, request: ValidateRequest, inputs: list[Path]
+        self,
+        spec: GaitSpec,
+        out_dir: Path,
+        request: ValidateRequest,
+        inputs: list[Path],
+        warn: Callable[[str], None] = lambda _m: None,
     ) -> None:
         self.spec, self.out_dir, self.request, self.inputs = spec, out_dir, request, inputs
+        self.warn = warn  # one line per damaged record or calibration set aside
         model = request.model_path
         self.model_sha256 = file_sha256(Path(model)) if model else OWN_MODEL
 
@@ -149,10 +155,11 @@ class CampaignFiles:
         return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
 
     def store(self, mode: str, key: dict[str, object]) -> RecordStore:
-        return RecordStore(self.path(mode).with_suffix(""), key)
+        return RecordStore(self.path(mode).with_suffix(""), key, self.warn)
 
     def calibration_store(self, magnitude: float, key: dict[str, object]) -> RecordStore:
-        return RecordStore(self.path("calibration").with_suffix("") / f"m{magnitude:.6g}", key)
+        folder = self.path("calibration").with_suffix("") / f"m{magnitude:.6g}"
+        return RecordStore(folder, key, self.warn)
 
     def record_folder(self, mode: str) -> str:
         p = self.path(mode)
@@ -166,7 +173,16 @@ class CampaignFiles:
 
     def load_calibration(self) -> Calibration | None:
         p = self.path("calibration")
-        return Calibration.from_json(p.read_text()) if p.exists() else None
+        if not p.exists():
+            return None
+        try:
+            return Calibration.from_json(p.read_text())
+        except (ValueError, TypeError, KeyError, UnicodeDecodeError) as exc:
+            aside = p.with_suffix(".damaged.json")
+            os.replace(p, aside)
+            self.warn(f"warning: damaged calibration {p} ({type(exc).__name__}) moved to "
+                      f"{aside}; the calibration runs again")  # fmt: skip
+            return None
 
     def executor(self) -> Executor:
         r = self.request
@@ -191,7 +207,7 @@ def run_validate(
     stages = validate_stage.upstream(request)
     inputs = [artifact_path(out_dir, s) for s in stages]
     upstream = read_upstream(spec, out_dir, stages, spec_arg)
-    files = CampaignFiles(spec, out_dir, request, inputs)
+    files = CampaignFiles(spec, out_dir, request, inputs, progress)
     t0 = time.perf_counter()
     result = validate_stage.run(spec, request, upstream, files, progress, on_trial)
     path = files.path(result.mode)

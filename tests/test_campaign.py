@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -164,6 +165,59 @@ def test_kill_minus_9_then_resume_loses_and_repeats_nothing(pipeline) -> None:
     assert _records(folder / "records") == after
     with h5py.File(art) as h:
         assert json.loads(h.attrs["controllers_json"]) == ["normal", "h2"]
+
+
+@pytest.mark.parametrize("damage", [b"", b'{"controller": "h2", "seed"'])
+def test_a_damaged_record_is_moved_aside_and_its_trial_rerun(pipeline, damage: bytes) -> None:
+    """An emptied or truncated record: one warning line naming it, the same outcome again."""
+    args = [
+        "--out", str(pipeline), "--scenario", "random_force", "--trials", "2", "--workers", "1",
+        "--controller", "normal,h2", "--set", f"scenarios.random_force.duration_s={TINY_S}",
+        "--seed", "11",
+    ]  # fmt: skip
+    assert _cli(*args).exit_code == 0
+    folder = pipeline / "validate" / "srb-random_force-trials"
+    rec = folder / "records" / "h2-s12.json"
+    good = json.loads(rec.read_text())
+    rec.write_bytes(damage)
+    r = _cli(*args)
+    assert r.exit_code == 0, r.output
+    warnings = [ln for ln in r.output.splitlines() if "warning:" in ln]
+    assert len(warnings) == 1 and str(rec) in warnings[0] and "damaged" in warnings[0], r.output
+    aside = list((folder / "damaged").glob("h2-s12*.json"))
+    assert len(aside) == 1 and aside[0].read_bytes() == damage
+    again = json.loads(rec.read_text())
+    assert {k: v for k, v in again.items() if k != "wall_s"} == {
+        k: v for k, v in good.items() if k != "wall_s"
+    }
+    shutil.rmtree(folder)
+    folder.with_suffix(".h5").unlink()
+
+
+def test_the_record_store_sets_a_damaged_record_aside(tmp_path) -> None:
+    from robustgait.validation.runner import TrialRecord
+
+    lines: list[str] = []
+    store = RecordStore(tmp_path, {"magnitude": 1.0}, lines.append)
+    rec = TrialRecord("normal", 3, 1.0, True, 0.0, "", 1.0, 1.0, 0.0, 0.1)
+    assert store.append(rec)
+    (store.records_dir / "h2-s3.json").write_text('{"controller": "h2", "se')
+    (store.records_dir / "h2-s4.json").write_text('{"controller": "h2"}')  # fields missing
+    assert {k: r.outcome() for k, r in store.load().items()} == {("normal", 3): rec.outcome()}
+    assert len(lines) == 2 and all(ln.startswith("warning: damaged record") for ln in lines)
+    assert sorted(p.name for p in store.damaged_dir.iterdir()) == ["h2-s3.json", "h2-s4.json"]
+    (store.records_dir / "h2-s3.json").write_text("")  # damaged again: kept beside the first
+    store.load()
+    assert sorted(p.name for p in store.damaged_dir.iterdir())[:2] == ["h2-s3.1.json", "h2-s3.json"]
+
+
+def test_a_damaged_campaign_manifest_is_one_line(tmp_path) -> None:
+    from robustgait.validation.records import CampaignMismatch
+
+    RecordStore(tmp_path, {"magnitude": 70.0})
+    (tmp_path / "campaign.json").write_text("{")
+    with pytest.raises(CampaignMismatch, match="campaign.json is damaged"):
+        RecordStore(tmp_path, {"magnitude": 70.0})
 
 
 # ----------------------------------------------------------------------------- executors

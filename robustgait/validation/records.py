@@ -4,13 +4,16 @@ Layout of a campaign folder (``validate/<plant>-<scenario>-trials[-calibrated]/`
 
     campaign.json            what the records belong to (the campaign key, below)
     records/<controller>-s<seed>.json   one TrialRecord each
+    damaged/                 records that did not read (moved aside, their trials rerun)
 
 A record is written by the package's one atomic writer (:func:`robustgait.files.write_atomic`:
 a temporary file in ``records/``, fsync'ed, renamed into place, the folder fsync'ed): a
 record file either exists whole or not at all, so a ``kill -9`` at any moment loses at most
 the trials still running and never leaves a partial record. Resuming is automatic: rerunning
 the same command loads the records present and runs only the missing (controller, seed)
-pairs, so no finished trial is repeated.
+pairs, so no finished trial is repeated. A record file that does not read (truncated or
+emptied by a disk or a copy, not by the writer) is moved to ``damaged/`` with one warning
+line naming it, and its trial runs again: the rerun gives the same outcome bit for bit.
 
 The campaign key (hash of the resolved spec without the other scenarios, plant, scenario,
 magnitude, model file hash) is written once; a folder whose key differs is refused rather
@@ -22,6 +25,8 @@ or resumed on another executor.
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -36,16 +41,33 @@ class CampaignMismatch(UserError, RuntimeError):
     """A campaign folder holds records of another campaign (the message names the fix)."""
 
 
-class RecordStore:
-    """Append-only trial records of one campaign, keyed by (controller, seed)."""
+def _no_warning(_msg: str) -> None:
+    pass
 
-    def __init__(self, folder: Path, key: dict[str, Any]) -> None:
+
+class RecordStore:
+    """Append-only trial records of one campaign, keyed by (controller, seed).
+
+    ``warn`` gets one line per damaged record that :meth:`load` moves aside.
+    """
+
+    def __init__(
+        self, folder: Path, key: dict[str, Any], warn: Callable[[str], None] = _no_warning
+    ) -> None:
         self.folder = Path(folder)
         self.records_dir = self.folder / "records"
+        self.damaged_dir = self.folder / "damaged"
         self.key = key
+        self.warn = warn
         manifest = self.folder / "campaign.json"
         if manifest.exists():
-            old = json.loads(manifest.read_text())
+            try:
+                old = json.loads(manifest.read_text())
+            except (ValueError, UnicodeDecodeError):
+                raise CampaignMismatch(
+                    f"{manifest} is damaged, so its records cannot be matched to this campaign; "
+                    f"remove the folder {self.folder} (its trials run again)"
+                ) from None
             diff = sorted(k for k in set(old) | set(key) if old.get(k) != key.get(k))
             if diff:
                 raise CampaignMismatch(
@@ -64,9 +86,23 @@ class RecordStore:
         """Every finished record in the folder (temporary files of a killed run are ignored)."""
         out: dict[tuple[str, int], TrialRecord] = {}
         for p in sorted(self.records_dir.glob("*.json")):
-            rec = TrialRecord.from_json(p.read_text())
+            try:
+                rec = TrialRecord.from_json(p.read_text())
+            except (ValueError, TypeError, UnicodeDecodeError) as exc:  # JSON, fields, bytes
+                self._set_aside(p, type(exc).__name__)
+                continue
             out[rec.key] = rec
         return out
+
+    def _set_aside(self, path: Path, reason: str) -> None:
+        """Move a record that does not read to ``damaged/`` (never over an earlier one)."""
+        self.damaged_dir.mkdir(parents=True, exist_ok=True)
+        dest, n = self.damaged_dir / path.name, 1
+        while dest.exists():
+            dest, n = self.damaged_dir / f"{path.stem}.{n}{path.suffix}", n + 1
+        os.replace(path, dest)
+        self.warn(f"warning: damaged record {path} ({reason}) moved to {dest}; its trial runs "
+                  "again")  # fmt: skip
 
     def append(self, rec: TrialRecord) -> bool:
         """Store ``rec`` unless its (controller, seed) is already stored; True if written."""
