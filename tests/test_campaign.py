@@ -68,6 +68,19 @@ def test_survival_curve_counts_survivors_to_the_end() -> None:
     np.testing.assert_array_equal(curve, [1.0, 2 / 3, 2 / 3, 1 / 3])
 
 
+def test_survival_curve_reaches_zero_when_every_trial_failed() -> None:
+    """The time grid of :func:`robustgait.validation.report.survival` ends at the longest
+    simulated time, here the latest failure: nobody is still going there."""
+    from robustgait.validation.report import survival
+    from robustgait.validation.runner import TrialRecord
+
+    recs = [TrialRecord("normal", s, 1.0, False, t, "tilt", 0.1, t, 0.0, 0.1)
+            for s, t in enumerate((0.4, 1.2, 2.5))]  # fmt: skip
+    grid, frac = survival(recs, terrain=False, terrain_length_m=30.0)
+    assert grid[-1] == 2.5 and frac[0] == 1.0 and frac[-1] == 0.0
+    assert np.all(np.diff(frac) <= 0)
+
+
 # ----------------------------------------------------------------------------- fair start
 def test_forces_start_after_the_robust_law_is_on() -> None:
     sc = Scenario(kind="random_force", max_N=50.0, duration_s=4.0, seed=2)

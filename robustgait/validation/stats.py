@@ -100,9 +100,14 @@ def survival_curve(
 ) -> np.ndarray:
     """Fraction of trials still going at each grid point (Fig. 10: success against distance).
 
-    ``end`` is each trial's distance (or time) at failure; survivors count as reaching ``full``.
+    ``end`` is each trial's distance (or time) at failure; survivors count as reaching ``full``
+    and are still going there. A failed trial is going strictly before its failure only, so a
+    curve whose every trial failed reaches 0 at the last failure (with ``>=`` it would end at
+    1/n when the grid ends at the latest failure).
     """
-    end = np.where(np.asarray(survived, dtype=bool), full, np.asarray(end, dtype=float))
+    ok = np.asarray(survived, dtype=bool)
+    end = np.where(ok, full, np.asarray(end, dtype=float))
     if end.size == 0:
         return np.full(grid.shape, np.nan)
-    return (end[None, :] >= grid[:, None]).mean(axis=1)
+    g = grid[:, None]
+    return np.where(ok[None, :], end[None, :] >= g, end[None, :] > g).mean(axis=1)
