@@ -249,3 +249,18 @@ def test_non_finite_values_are_one_line(tmp_path, command, override, field):
     r = invoke(command[0], SPEC, *command[1:], "--out", str(tmp_path), "--set", override)
     _one_line_error(r, field, "finite number")
     assert not list(tmp_path.iterdir())
+
+
+def test_run_rebuilds_every_damaged_stage_in_one_run(tmp_path, pipeline):
+    """floquet.h5 and synth.h5 truncated: one `run` rebuilds both (the floquet stage's
+    multipliers plot does not stop on the damaged synth.h5)."""
+    for s in ("gait", "linearize", "floquet", "synth"):
+        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+    for s in ("floquet", "synth"):
+        data = (tmp_path / f"{s}.h5").read_bytes()
+        (tmp_path / f"{s}.h5").write_bytes(data[: len(data) // 3])
+    r = invoke("run", SPEC, "--out", str(tmp_path))
+    assert r.exit_code == 0, r.output
+    status = {ln.split()[0]: ln.split()[1] for ln in r.output.splitlines() if " s" in ln[-3:]}
+    assert status == {"gait": "current", "linearize": "current", "floquet": "ran", "synth": "ran"}
+    assert invoke("run", SPEC, "--out", str(tmp_path)).output.count("current") == 4

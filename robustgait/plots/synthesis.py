@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robustgait.artifacts import load
+from robustgait.artifacts import Artifact, ArtifactError, load, stale_inputs
 from robustgait.plots.figure import plt
 from robustgait.plots.figure import save as _save
 
@@ -62,9 +62,8 @@ def multipliers_plot(folder: Path) -> Path:
     ax.plot(np.cos(t), np.sin(t), "k-", lw=0.8)
     lam = fl["multipliers"]
     ax.plot(lam.real, lam.imag, "ko", mfc="none", label="normal MPC")
-    syn = folder / "synth.h5"
-    if syn.is_file():
-        s = load(syn)
+    s = _current_synth(folder / "synth.h5")
+    if s is not None:
         for name, marker in (("h2", "b^"), ("hinf", "rs")):
             if name in s.root.groups:
                 cl = s.group(name).data["closed_loop_multipliers"]
@@ -77,6 +76,19 @@ def multipliers_plot(folder: Path) -> Path:
     ax.legend(fontsize=8)
     ax.set_title("Floquet multipliers per period")
     return _save(fig, folder / "multipliers.png")
+
+
+def _current_synth(path: Path) -> Artifact | None:
+    """``synth.h5`` if it reads and was made from the floquet.h5 beside it; None otherwise (a
+    damaged or stale synth artifact is the synth stage's to rebuild, not a reason to stop the
+    floquet stage, and its multipliers belong to another transform)."""
+    if not path.is_file():
+        return None
+    try:
+        art = load(path)
+    except ArtifactError:
+        return None
+    return None if stale_inputs(art) else art
 
 
 def stagewise_plot(folder: Path) -> Path:
