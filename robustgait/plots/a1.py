@@ -23,6 +23,7 @@ __all__ = ["a1_plots"]
 FORCE_WINDOW_S = 2.0  # length of the force time series shown
 LEG_FR = 0
 AXIS_COLORS = ("tab:blue", "tab:orange", "tab:green")
+DESIRED_COLOR = "0.55"  # grey: distinct from every controller colour, black included
 
 
 class GroupLike(Protocol):
@@ -92,7 +93,9 @@ def _forces_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -
         f_des, f_real = np.asarray(d["f_des"]), np.asarray(d["f_real"])
         lo, hi = _window(a, t)
         sel = (t >= lo) & (t <= hi)
-        ax_t.plot(t[sel], f_des[sel, LEG_FR, 2], color="k", lw=1.0, label="f_des (MPC)")
+        # desired dashed grey, realized in the controller's colour (black for the normal MPC)
+        ax_t.plot(t[sel], f_des[sel, LEG_FR, 2], color=DESIRED_COLOR, ls="--", lw=1.0,
+                  label="f_des (MPC)")  # fmt: skip
         ax_t.plot(
             t[sel], f_real[sel, LEG_FR, 2], color=controller_color(name), lw=1.0, label="realized"
         )

@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from robustgait.artifacts import Group
 from robustgait.plots.figure import controller_color, plt, save
@@ -55,23 +56,22 @@ def survival_plot(root: Group, path: Path) -> Path:
 
 
 def failure_time_plot(root: Group, path: Path) -> Path:
+    """Failed trials per failure-time bin, the controllers' bars side by side in each bin
+    (drawn over each other, step outlines of equal counts hide one another)."""
     fig, ax = plt.subplots(figsize=(6.5, 3.5))
     names = _controllers(root)
     times = [root.groups[c].data["failure_time_s"] for c in names]
     times = [t[np.isfinite(t)] for t in times]
     top = max((float(t.max()) for t in times if t.size), default=1.0)
     bins = np.linspace(0.0, max(top, 1e-3), 21)
-    for c, t in zip(names, times, strict=True):
-        ax.hist(
-            t,
-            bins=bins,
-            histtype="step",
-            lw=1.6,
-            color=controller_color(c),
-            label=f"{c} ({t.size} failed)",
-        )
+    width = np.diff(bins)[0] / max(len(names), 1)
+    for i, (c, t) in enumerate(zip(names, times, strict=True)):
+        counts, _ = np.histogram(t, bins=bins)
+        ax.bar(bins[:-1] + (i + 0.5) * width, counts, width=width, color=controller_color(c),
+               alpha=0.8, label=f"{c} ({t.size} failed)")  # fmt: skip
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of trials: whole numbers
     ax.set_xlabel("failure time (s)")
-    ax.set_ylabel("trials")
+    ax.set_ylabel("failed trials per bin")
     ax.grid(alpha=0.3)
     ax.legend()
     ax.set_title(f"'{root.attrs['scenario']}': when trials fail")

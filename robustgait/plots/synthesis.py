@@ -111,6 +111,7 @@ def stagewise_plot(folder: Path) -> Path:
         ax.axhline(g.attrs["mu"], color="k", ls="--", label=f"mu = {g.attrs['mu']:.3g}")
         ax.set_title(name)
         ax.set_xlabel("sample k")
+        ax.set_ylabel("||T_k||^2 of the frozen loop (log)" if ax is axes[0] else "")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     return _save(fig, folder / "stagewise_norms.png")

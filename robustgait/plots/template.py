@@ -77,8 +77,15 @@ def success_plot(root: Group, path: Path) -> Path:
     yerr = np.clip([rate - lo, hi - rate], 0.0, None)
     ax.errorbar(names, rate, yerr=yerr, fmt="none", ecolor="k", capsize=6)
     n_tr = root.groups[names[0]].attrs.get("trials", 0)
+    # k/n over every bar, a bar of height 0 included (its interval's top says where)
+    for x, name in enumerate(names):
+        a = root.groups[name].attrs
+        if "successes" in a and "trials" in a:
+            top = hi[x] if np.isfinite(hi[x]) else rate[x]
+            y = float(np.nan_to_num(top, nan=0.0)) + 0.02
+            ax.text(x, y, f"{a['successes']}/{a['trials']}", ha="center", va="bottom", fontsize=8)
     ax.set_ylabel("success rate (Wilson 95 %)")
-    ax.set_ylim(0, 1)
+    ax.set_ylim(0, 1.12)
     ax.grid(alpha=0.3, axis="y")
     where = f"{root.attrs.get('plant', 'srb')}, '{root.attrs['scenario']}'"
     if "magnitude" in root.attrs:
