@@ -261,6 +261,8 @@ def test_run_rebuilds_every_damaged_stage_in_one_run(tmp_path, pipeline):
         (tmp_path / f"{s}.h5").write_bytes(data[: len(data) // 3])
     r = invoke("run", SPEC, "--out", str(tmp_path))
     assert r.exit_code == 0, r.output
-    status = {ln.split()[0]: ln.split()[1] for ln in r.output.splitlines() if " s" in ln[-3:]}
+    stages = ("gait", "linearize", "floquet", "synth")
+    rows = [ln.split() for ln in r.output.splitlines()]
+    status = {w[0]: w[1] for w in rows if len(w) == 4 and w[0] in stages and w[3] == "s"}
     assert status == {"gait": "current", "linearize": "current", "floquet": "ran", "synth": "ran"}
     assert invoke("run", SPEC, "--out", str(tmp_path)).output.count("current") == 4
