@@ -7,8 +7,10 @@ stderr and exits with code 2, leaving no partial artifact.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -150,7 +152,10 @@ def run(
 @app.command()
 def validate(
     spec: SpecArg,
-    scenario: Annotated[str, typer.Option("--scenario", help="a [scenarios.NAME] of the spec")],
+    scenario: Annotated[
+        # "\\[" : rich would read "[scenarios.NAME]" in a help text as markup and drop it
+        str, typer.Option("--scenario", help="NAME of a \\[scenarios.NAME] table of the spec")
+    ],
     plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
     controller: Annotated[
         str,
@@ -232,49 +237,81 @@ def validate(
     out.print(f"wrote {path}")
 
 
-class _CampaignProgress:
-    """A rich bar per campaign phase: ETA and the running success of each controller."""
+PLAIN_EVERY_TRIALS = 10  # without a terminal: a progress line per this many trials ...
+PLAIN_EVERY_S = 60.0  # ... or per this many seconds, whichever comes first
 
-    def __init__(self, bar, names: tuple[str, ...]) -> None:
+
+class _CampaignProgress:
+    """A rich bar per campaign phase: ETA and the running success of each controller.
+
+    Without a terminal (``bar`` None: a log file, CI, a batch job) the bar would show nothing
+    until the end; then one line goes to ``write`` per :data:`PLAIN_EVERY_TRIALS` trials or
+    :data:`PLAIN_EVERY_S` seconds, with the running counts.
+    """
+
+    def __init__(self, bar, names: tuple[str, ...], write=None, clock=time.monotonic) -> None:
         self.bar, self.names = bar, names
         self.tasks: dict[str, int] = {}
+        self.write = write or _progress
+        self.clock = clock
+        self.plain: dict[str, tuple[int, int, float]] = {}  # label -> (total, done, time)
 
     def __call__(self, label, rec, records, total) -> None:
         done = [r for r in records.values() if r.controller in self.names]
+        rates = []
+        for n in self.names:
+            mine = [r.survived for r in done if r.controller == n]
+            if mine:
+                rates.append(f"{n} {sum(mine)}/{len(mine)}")
+        if self.bar is None:
+            self._line(label, rec is None, len(done), total, " ".join(rates))
+            return
         if rec is None:  # (re)start: the records on disk are not this run's speed
             total = total or len(done) + 1
             if label in self.tasks:
                 self.bar.reset(self.tasks[label], total=total, completed=len(done))
             else:
                 self.tasks[label] = self.bar.add_task(label, total=total, completed=len(done))
-        rates = []
-        for n in self.names:
-            mine = [r.survived for r in done if r.controller == n]
-            if mine:
-                rates.append(f"{n} {sum(mine)}/{len(mine)}")
         task = self.tasks[label]
         self.bar.update(
             task, completed=len(done), description=f"{label}: {' '.join(rates) or 'starting'}"
         )
 
+    def _line(self, label: str, start: bool, done: int, total: int | None, rates: str) -> None:
+        now = self.clock()
+        if start or label not in self.plain:
+            self.plain[label] = (total or 0, done, now)
+            self.write(f"{label}: {done}/{total or '?'} trials done{'; ' + rates if rates else ''}")
+            return
+        total_, last, t_last = self.plain[label]
+        if done - last >= PLAIN_EVERY_TRIALS or now - t_last >= PLAIN_EVERY_S or done == total_:
+            self.plain[label] = (total_, done, now)
+            self.write(f"{label}: {done}/{total_ or '?'} trials done; {rates}")
 
-def _progress_bar():
+
+def _progress_bar(console=None):
+    """The campaign's bar on ``console`` (stderr), or None when that is not a terminal."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
         Progress,
+        TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
 
+    console = console or err
+    if not console.is_terminal:
+        return contextlib.nullcontext(None)
     return Progress(
-        "[progress.description]{task.description}",
+        # markup off: a description is plain text, as the console's (no "[...]" eaten)
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
-        "ETA",
+        TextColumn("ETA", markup=False),
         TimeRemainingColumn(),
-        console=err,
+        console=console,
         transient=True,
     )
 

@@ -266,3 +266,54 @@ def test_run_rebuilds_every_damaged_stage_in_one_run(tmp_path, pipeline):
     status = {w[0]: w[1] for w in rows if len(w) == 4 and w[0] in stages and w[3] == "s"}
     assert status == {"gait": "current", "linearize": "current", "floquet": "ran", "synth": "ran"}
     assert invoke("run", SPEC, "--out", str(tmp_path)).output.count("current") == 4
+
+
+# --- progress and help text ----------------------------------------------------------------
+def _rec(controller: str, seed: int, survived: bool):
+    from robustgait.validation.runner import TrialRecord
+
+    return TrialRecord(controller, seed, 1.0, survived, 0.0, "", 0.0, 1.0, 0.0, 0.1)
+
+
+def test_a_campaign_without_a_terminal_prints_running_counts():
+    from robustgait.cli import PLAIN_EVERY_S, PLAIN_EVERY_TRIALS, _CampaignProgress
+
+    lines: list[str] = []
+    now = [0.0]
+    prog = _CampaignProgress(None, ("normal", "h2"), lines.append, clock=lambda: now[0])
+    records: dict = {}
+    prog("trials", None, records, 40)
+    assert lines == ["trials: 0/40 trials done"]
+    for seed in range(PLAIN_EVERY_TRIALS // 2):
+        for c in ("normal", "h2"):
+            records[(c, seed)] = _rec(c, seed, survived=c == "h2")
+            prog("trials", records[(c, seed)], records, 40)
+    assert lines[-1] == f"trials: {PLAIN_EVERY_TRIALS}/40 trials done; normal 0/5 h2 5/5"
+    assert len(lines) == 2
+    now[0] += PLAIN_EVERY_S  # a slow campaign: a line per minute even between N trials
+    records[("normal", 99)] = _rec("normal", 99, True)
+    prog("trials", records[("normal", 99)], records, 40)
+    assert len(lines) == 3 and lines[-1].startswith(f"trials: {PLAIN_EVERY_TRIALS + 1}/40")
+
+
+def test_the_progress_bar_shows_the_description_not_its_markup():
+    import io
+
+    from rich.console import Console
+
+    from robustgait.cli import _progress_bar
+
+    buf = io.StringIO()
+    console = Console(file=buf, force_terminal=True, markup=False, width=120)
+    with _progress_bar(console) as bar:
+        task = bar.add_task("x", total=4)
+        bar.update(task, completed=1, description="trials: normal 1/1 [a]")
+        bar.refresh()
+    text = buf.getvalue()
+    assert "trials: normal 1/1 [a]" in text and "[progress.description]" not in text
+    assert _progress_bar(Console(file=io.StringIO())).__enter__() is None  # no terminal
+
+
+def test_the_scenario_help_names_the_table():
+    r = invoke("validate", "--help")
+    assert "[scenarios.NAME]" in " ".join(r.output.split()), r.output
