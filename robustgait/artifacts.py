@@ -108,6 +108,7 @@ def write_artifact(
         sort_keys=True,
         separators=(",", ":"),
     )
+
     def fill(tmp: Path) -> None:
         with h5py.File(tmp, "w") as h:
             h.attrs["schema"] = f"robustgait/{stage}"
@@ -214,8 +215,24 @@ def is_current(path: Path, stage: str, spec: GaitSpec) -> bool:
     return True
 
 
-def describe(path: Path) -> dict[str, Any]:
-    """Provenance, attributes and dataset shapes of an artifact (for ``robustgait inspect``)."""
+INSPECT_MAX_VALUES = 12
+"""``inspect`` prints the values of datasets with at most this many entries (a gain row, a
+stance mask, a multiplier set); larger ones by shape only."""
+
+
+def _value(arr: np.ndarray) -> Any:
+    a = np.asarray(arr)
+    if a.dtype.kind in "SOU":
+        return a.astype(str).tolist()
+    if a.dtype.kind == "c":
+        return [str(complex(x)) for x in a.ravel()] if a.ndim else str(complex(a))
+    return a.tolist()
+
+
+def describe(path: Path, with_spec: bool = False) -> dict[str, Any]:
+    """Provenance, attributes, dataset shapes and the values of small datasets (at most
+    :data:`INSPECT_MAX_VALUES` entries) of an artifact (for ``robustgait inspect``); the
+    resolved spec under ``spec_json`` with ``with_spec``."""
     art = load(path)
 
     def walk(g: Group) -> dict[str, Any]:
@@ -230,6 +247,7 @@ def describe(path: Path) -> dict[str, Any]:
                     "shape": list(np.shape(arr)),
                     "dtype": str(np.asarray(arr).dtype),
                     **({"units": g.units[name]} if name in g.units else {}),
+                    **({"value": _value(arr)} if np.size(arr) <= INSPECT_MAX_VALUES else {}),
                 }
                 for name, arr in g.data.items()
             },
@@ -238,4 +256,6 @@ def describe(path: Path) -> dict[str, Any]:
 
     out = walk(art.root)
     out["path"] = str(path)
+    if with_spec:
+        out["spec_json"] = art.attrs.get("spec_json", "")
     return out

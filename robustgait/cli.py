@@ -25,6 +25,25 @@ app = typer.Typer(
 err = Console(stderr=True, highlight=False, markup=False)
 out = Console(highlight=False, markup=False)
 
+
+def _version(value: bool) -> None:
+    if value:
+        from robustgait import __version__
+
+        out.print(f"robustgait {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="print the version"),
+    ] = False,
+) -> None:
+    """H2- and H-infinity-optimal robust MPC gains for periodic quadruped gaits."""
+
+
 SetOpt = Annotated[
     list[str] | None,
     typer.Option("--set", help="override a spec field: dotted.key=value (repeatable)"),
@@ -317,21 +336,55 @@ def _progress_bar(console=None):
 
 
 @app.command()
+def scenarios(spec: SpecArg, set_: SetOpt = None):
+    """List the spec's scenarios: kind, magnitude, duration, terrain and payload."""
+    s = _load(spec, set_, [])
+    if not s.scenarios:
+        out.print(f"{spec} defines no scenarios; add a [scenarios.NAME] table")
+        return
+    for name, sc in sorted(s.scenarios.items()):
+        out.print(f"{name:18s} {_scenario_summary(sc)}", soft_wrap=True)
+
+
+def _scenario_summary(sc) -> str:
+    parts = [f"{sc.kind:12s}"]
+    if sc.kind == "push":
+        parts.append(f"peak_N = {sc.peak_N:g} along {sc.axis}, {sc.start_s:g}-{sc.end_s:g} s")
+    elif sc.kind == "random_force":
+        parts.append(f"max_N = {sc.max_N:g}, correlation {sc.correlation_time_s:g} s")
+    if sc.terrain:
+        parts.append(
+            f"terrain_block_height_m = {sc.terrain_block_height_m:g} over "
+            f"{sc.terrain_length_m:g} m (a1)"
+        )
+    if sc.payload_kg:
+        parts.append(f"payload {sc.payload_kg:g} kg (a1)")
+    parts.append(f"{sc.duration_s:g} s")
+    return "; ".join(parts)
+
+
+@app.command()
 def inspect(
     file: Annotated[Path, typer.Argument(help="an artifact (.h5)")],
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    spec: Annotated[
+        bool, typer.Option("--spec", help="also print the resolved spec (spec_json)")
+    ] = False,
 ):
-    """Print an artifact's provenance, attributes and datasets."""
+    """Print an artifact's provenance, attributes and datasets (scalars and small arrays with
+    their values)."""
     from robustgait.artifacts import describe
 
     try:
-        info = describe(file)
+        info = describe(file, with_spec=spec)
     except _user_errors() as exc:
         _fail(_message(exc))
     if as_json:
         sys.stdout.write(json.dumps(info, indent=2, sort_keys=True, default=str) + "\n")
         return
     _print_group(info, "")
+    if spec:
+        out.print(f"spec_json = {info['spec_json']}", soft_wrap=True)
 
 
 def _print_group(info: dict, indent: str) -> None:
@@ -339,7 +392,8 @@ def _print_group(info: dict, indent: str) -> None:
         out.print(f"{indent}@{k} = {v}", soft_wrap=True)
     for name, d in info["datasets"].items():
         units = f" [{d['units']}]" if "units" in d else ""
-        out.print(f"{indent}{name}: {tuple(d['shape'])} {d['dtype']}{units}")
+        value = f" = {d['value']}" if "value" in d else ""
+        out.print(f"{indent}{name}: {tuple(d['shape'])} {d['dtype']}{units}{value}", soft_wrap=True)
     for name, sub in info["groups"].items():
         out.print(f"{indent}{name}/")
         _print_group(sub, indent + "  ")

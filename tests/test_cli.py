@@ -317,3 +317,32 @@ def test_the_progress_bar_shows_the_description_not_its_markup():
 def test_the_scenario_help_names_the_table():
     r = invoke("validate", "--help")
     assert "[scenarios.NAME]" in " ".join(r.output.split()), r.output
+
+
+def test_version():
+    from robustgait import __version__
+
+    r = invoke("--version")
+    assert r.exit_code == 0 and r.output.strip() == f"robustgait {__version__}"
+
+
+def test_scenarios_lists_kind_and_magnitude():
+    r = invoke("scenarios", SPEC)
+    assert r.exit_code == 0, r.output
+    rows = {ln.split()[0]: ln for ln in r.output.splitlines()}
+    assert {"flat", "push", "random_force", "terrain", "payload_push"} <= set(rows)
+    assert "push" in rows["push"] and "peak_N = 100" in rows["push"]
+    assert "random_force" in rows["random_force"] and "max_N =" in rows["random_force"]
+    assert "terrain_block_height_m = 0.05" in rows["terrain"]
+    assert "payload 4.54 kg" in rows["payload_push"]
+
+
+def test_inspect_prints_small_values_and_the_spec_on_request(tiny):
+    r = invoke("inspect", str(tiny / "gait.h5"))
+    assert r.exit_code == 0, r.output
+    assert "x: (3,) float64 = [0.0, 1.0, 2.0]" in r.output and "spec_json" not in r.output
+    r = invoke("inspect", str(tiny / "gait.h5"), "--spec")
+    line = [ln for ln in r.output.splitlines() if ln.startswith("spec_json = ")]
+    assert len(line) == 1 and json.loads(line[0].removeprefix("spec_json = "))["name"]
+    info = json.loads(invoke("inspect", str(tiny / "gait.h5"), "--json").output)
+    assert info["datasets"]["x"]["value"] == [0.0, 1.0, 2.0]
