@@ -31,7 +31,8 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "gait": 2,  # 2: drift_m (relative periodic orbit of a re-anchored MPC)
     "linearize": 1,
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
-    "synth": 2,  # 2: S, sector_min, stagewise norms on the synthesized output
+    "synth": 3,  # 2: S, sector_min, stagewise norms on the synthesized output; 3: the flags
+    # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
 

@@ -203,6 +203,7 @@ def test_certify_reports_stagewise_excess_and_stability() -> None:
         "h2", A_bar, verts, B_bar, E_bar, C_bar, A, B, Li, K, mu, np.zeros((1, 1)), np.ones(1)
     )
     assert cert.holds and cert.stable
+    assert not cert.holds_every_k  # sample 2 exceeds mu: the vertices do not cover it
     assert cert.max_vertex_norm_sq == pytest.approx(h2_vertex, rel=LYAP_RTOL)
     assert cert.stagewise_norm_sq[2] == pytest.approx(9 * h2_vertex, rel=LYAP_RTOL)
     assert cert.periodic_spectral_radius == pytest.approx(0.8**P, rel=RHO_RTOL)
@@ -223,3 +224,8 @@ def test_certify_reports_stagewise_excess_and_stability() -> None:
         np.ones(1),
     )
     assert not bad.holds and any("does not hold" in msg for msg in bad.warnings)
+    covered = ce.certify(
+        "h2", A_bar, verts, B_bar, E_bar, np.stack([weak] * P), A, B, Li, K, mu,
+        np.zeros((1, 1)), np.ones(1),
+    )  # fmt: skip
+    assert covered.holds and covered.holds_every_k

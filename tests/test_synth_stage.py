@@ -47,7 +47,8 @@ def test_single_vertex_synthesis_writes_both_norms(single_vertex) -> None:
     syn = read_artifact(out / "synth.h5", "synth", spec)
     for norm in ("h2", "hinf"):
         g = syn.group(norm)
-        assert g.attrs["certificate_holds"], g.attrs["status"]
+        assert g.attrs["bound_holds_at_vertices"], g.attrs["status"]
+        assert g.attrs["periodic_loop_stable"]
         assert np.all(g.data["vertex_norm_sq"] < g.attrs["mu"])
 
 

@@ -147,7 +147,11 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
             "stagewise_exceeds_mu": int(np.sum(cert.stagewise_norm_sq >= res.mu)),
             "periodic_spectral_radius": cert.periodic_spectral_radius,
             "periodic_spectral_radius_open": cert.periodic_spectral_radius_open,
-            "certificate_holds": cert.holds,
+            # what holds, each on its own: the bound mu at the vertices (Theorem 3), the bound
+            # at every frozen k, and the stability of the periodic loop (rho < 1)
+            "bound_holds_at_vertices": cert.holds,
+            "bound_holds_every_k": cert.holds_every_k,
+            "periodic_loop_stable": cert.stable,
             "sector_min": beta,
             "warnings": "; ".join(cert.warnings),
             "norm_definition": "||T||^2 from w_hat (w = diag(w_scale) w_hat) to "

@@ -25,7 +25,11 @@ class Certificate:
     mu : float
         The bound claimed by the synthesis (Theorem 3).
     holds : bool
-        ``all(vertex_norm_sq < mu)``.
+        ``all(vertex_norm_sq < mu)``: the bound of Theorem 3 holds at the vertices, which is
+        all the LMIs promise; it is no certificate of the periodic system.
+    holds_every_k : bool
+        ``all(stagewise_norm_sq < mu)``: the bound also holds for the frozen loop at every k
+        (false when the vertices do not cover every sample, trap 6).
     periodic_spectral_radius : float
         ``rho(prod_k (A_k + B_k K Lambda_inv_k))`` with the gain.
     periodic_spectral_radius_open : float
@@ -41,6 +45,7 @@ class Certificate:
     max_vertex_norm_sq: float
     mu: float
     holds: bool
+    holds_every_k: bool
     periodic_spectral_radius: float
     periodic_spectral_radius_open: float
     stable: bool
@@ -117,6 +122,7 @@ def certify(
         max_vertex_norm_sq=float(np.max(vn)) if vn.size else float("nan"),
         mu=mu,
         holds=holds,
+        holds_every_k=bool(sn.size > 0 and np.all(np.isfinite(sn) & (sn < mu))),
         periodic_spectral_radius=rho,
         periodic_spectral_radius_open=rho_open,
         stable=bool(rho < 1.0),
