@@ -4,17 +4,23 @@
 Every artifact carries root attributes ``schema``, ``schema_version``, ``robustgait_version``,
 ``created_utc``, ``spec_json`` (the whole resolved spec), ``spec_sha256`` (its hash),
 ``stage_spec_sha256`` (the hash of the spec sections the stage depends on,
-:data:`robustgait.spec.STAGE_SECTIONS`) and ``inputs_json`` (the upstream files with their
-sha256). A read refuses a file whose schema, version, stage spec hash or upstream hash does not
-match, with a one-line message that names the command to re-run.
+:data:`robustgait.spec.STAGE_SECTIONS`), ``inputs_json`` (the upstream files with their
+sha256), ``dependency_versions_json`` (the versions of the packages that decide the numbers,
+:data:`DEPENDENCIES`) and ``git_commit`` (the project's commit, "unknown" outside a git
+checkout, with "+dirty" when the tree has changes). A read refuses a file whose schema,
+version, stage spec hash or upstream hash does not match, with a one-line message that names
+the command to re-run.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
+import importlib.metadata
 import json
 import os
+import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +41,42 @@ SCHEMA_VERSIONS: dict[str, int] = {
     # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
+
+
+DEPENDENCIES = ("numpy", "scipy", "cvxpy", "clarabel", "daqp", "mujoco", "numba", "h5py")
+"""The packages whose versions every artifact records: they decide its numbers."""
+
+
+@functools.cache
+def dependency_versions() -> dict[str, str]:
+    """Installed version of each of :data:`DEPENDENCIES` ("not installed" if absent)."""
+    out = {}
+    for name in DEPENDENCIES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+@functools.cache
+def git_commit() -> str:
+    """The commit of the checkout the package runs from (``+dirty`` with uncommitted
+    changes), or "unknown" when it is not a git checkout or git is missing."""
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10,
+            check=True,
+        ).stdout.strip()  # fmt: skip
+
+    try:
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{commit}+dirty" if dirty else commit
 
 
 class ArtifactError(UserError, RuntimeError):
@@ -120,6 +162,8 @@ def write_artifact(
             h.attrs["spec_sha256"] = spec_sha256(spec)
             h.attrs["stage_spec_sha256"] = spec_sha256(spec, stage)
             h.attrs["inputs_json"] = inputs_json
+            h.attrs["dependency_versions_json"] = json.dumps(dependency_versions(), sort_keys=True)
+            h.attrs["git_commit"] = git_commit()
             _write_group(h, root)
 
     write_atomic(path, fill)

@@ -9,6 +9,7 @@ calibration through :class:`CampaignFiles`.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from collections.abc import Callable
@@ -135,6 +136,21 @@ def load_laws(
     return laws_from_artifacts(spec, arts, controllers), arts
 
 
+def model_provenance(request: ValidateRequest) -> dict[str, str]:
+    """``model_path`` and ``model_sha256`` of an A1 validation: the ``--model`` file and its
+    sha256, or our own model and the sha256 of its generated MJCF (``a1_mjcf()``, the robot
+    without terrain or payload); nothing for the template plant."""
+    if request.plant != "a1":
+        return {}
+    if request.model_path:
+        path = Path(request.model_path)
+        return {"model_path": str(path.resolve()), "model_sha256": file_sha256(path)}
+    from robustgait.sim.a1 import a1_mjcf
+
+    digest = hashlib.sha256(a1_mjcf().encode()).hexdigest()
+    return {"model_path": "built-in (robustgait.sim.a1.a1_mjcf)", "model_sha256": digest}
+
+
 class CampaignFiles:
     """The files of one campaign (:class:`robustgait.stages.validate.CampaignIO`)."""
 
@@ -150,6 +166,7 @@ class CampaignFiles:
         self.warn = warn  # one line per damaged record or calibration set aside
         model = request.model_path
         self.model_sha256 = file_sha256(Path(model)) if model else OWN_MODEL
+        self.model_attrs = model_provenance(request)
 
     def path(self, mode: str) -> Path:
         return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
@@ -166,6 +183,7 @@ class CampaignFiles:
         return os.path.relpath(p.with_suffix(""), p.parent)
 
     def publish(self, mode: str, root: Group) -> None:
+        root.attrs.update(self.model_attrs)
         write_artifact(self.path(mode), "validate", self.spec, root, self.inputs)
 
     def save_calibration(self, cal: Calibration) -> None:
@@ -213,6 +231,7 @@ def run_validate(
     path = files.path(result.mode)
     if not request.campaign:  # a campaign publishes its artifact as it goes
         result.root.attrs["wall_time_s"] = time.perf_counter() - t0
+        result.root.attrs.update(files.model_attrs)
         write_artifact(path, "validate", spec, result.root, inputs)
     for png in validation_plots(path, result.root):
         progress(f"wrote {png}")

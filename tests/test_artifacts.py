@@ -41,3 +41,43 @@ def test_wrong_schema_is_refused(tmp_path, spec):
     p = write_artifact(tmp_path / "gait.h5", "linearize", spec, Group())
     with pytest.raises(ArtifactError, match="schema"):
         read_artifact(p, "gait", spec)
+
+
+def test_every_artifact_records_dependency_versions_and_the_commit(tmp_path, spec):
+    import importlib.metadata
+    import json
+    import subprocess
+    from pathlib import Path
+
+    from robustgait.artifacts import DEPENDENCIES
+
+    p = write_artifact(tmp_path / "gait.h5", "gait", spec, Group(data={"x": np.zeros(2)}))
+    attrs = read_artifact(p, "gait", spec).attrs
+    versions = json.loads(attrs["dependency_versions_json"])
+    assert {"numpy", "scipy", "cvxpy", "clarabel", "daqp", "mujoco", "numba"} <= set(versions)
+    assert set(versions) == set(DEPENDENCIES)
+    assert versions["numpy"] == importlib.metadata.version("numpy") == np.__version__
+    repo = Path(__file__).resolve().parents[1]
+    head = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True,
+                          text=True, check=True).stdout.strip()  # fmt: skip
+    assert attrs["git_commit"].removesuffix("+dirty") == head
+
+
+def test_an_a1_validation_records_its_model_and_hash(tmp_path):
+    import hashlib
+
+    from robustgait.pipeline import model_provenance
+    from robustgait.sim.a1 import a1_mjcf
+    from robustgait.validation.request import make_request
+
+    own = model_provenance(make_request(plant="a1", scenario="flat"))
+    assert own["model_sha256"] == hashlib.sha256(a1_mjcf().encode()).hexdigest()
+    assert own["model_sha256"] != "robustgait.sim.a1" and "built-in" in own["model_path"]
+    path = tmp_path / "other.xml"
+    path.write_text(a1_mjcf().replace("robustgait_a1", "other_a1"))
+    theirs = model_provenance(make_request(plant="a1", scenario="flat", model_path=str(path)))
+    assert theirs == {
+        "model_path": str(path.resolve()),
+        "model_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+    }
+    assert model_provenance(make_request(plant="srb", scenario="flat")) == {}
