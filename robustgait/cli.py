@@ -216,6 +216,9 @@ def validate(
         Path | None, typer.Option("--video", help="render an mp4 per controller (a1)")
     ] = None,
     viewer: Annotated[bool, typer.Option("--viewer", help="open MuJoCo's viewer (a1)")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="replace a single run's artifact of other inputs")
+    ] = False,
     set_: SetOpt = None,
     out_dir: OutOpt = None,
 ):
@@ -249,7 +252,7 @@ def validate(
             check_video_writer(video)
         with _progress_bar() as bar:
             path, _root = run_validate(
-                s, folder, request, str(spec), _progress, _CampaignProgress(bar, names)
+                s, folder, request, str(spec), _progress, _CampaignProgress(bar, names), force
             )
     except _user_errors() as exc:
         _fail(_message(exc))

@@ -10,6 +10,7 @@ calibration through :class:`CampaignFiles`.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import time
 from collections.abc import Callable
@@ -19,21 +20,23 @@ from types import ModuleType
 from robustgait import plots
 from robustgait.artifacts import (
     Artifact,
+    ArtifactError,
     Group,
     file_sha256,
     is_current,
+    load,
     read_artifact,
     write_artifact,
 )
 from robustgait.control.robust_law import RobustLaw
 from robustgait.files import write_text_atomic
 from robustgait.plots.validation import validation_plots
-from robustgait.spec import GaitSpec
+from robustgait.spec import GaitSpec, canonical_json, spec_differences
 from robustgait.stages import floquet, gait, linearize, synth
 from robustgait.stages import validate as validate_stage
 from robustgait.validation.campaign import OWN_MODEL, Calibration
 from robustgait.validation.executors import Executor, make_executor
-from robustgait.validation.laws import laws_from_artifacts, upstream_stages
+from robustgait.validation.laws import CONTROLLERS, laws_from_artifacts, upstream_stages
 from robustgait.validation.records import RecordStore
 from robustgait.validation.request import ValidateRequest
 
@@ -172,7 +175,9 @@ class CampaignFiles:
         return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
 
     def store(self, mode: str, key: dict[str, object]) -> RecordStore:
-        return RecordStore(self.path(mode).with_suffix(""), key, self.warn)
+        about = {"spec": _scenario_spec(canonical_json(self.spec), self.request.scenario)}
+        inputs = tuple(Path(p).name for p in self.inputs)
+        return RecordStore(self.path(mode).with_suffix(""), key, self.warn, about, inputs)
 
     def calibration_store(self, magnitude: float, key: dict[str, object]) -> RecordStore:
         folder = self.path("calibration").with_suffix("") / f"m{magnitude:.6g}"
@@ -207,6 +212,49 @@ class CampaignFiles:
         return make_executor(r.workers, r.scheduler, r.cluster)
 
 
+class OverwriteError(ArtifactError):
+    """A single validate run would replace the artifact of a run with other inputs."""
+
+
+def _scenario_spec(spec_json: str, scenario: str) -> dict:
+    """A spec dump with only ``scenario`` among the scenarios (what a run of it reads)."""
+    data = json.loads(spec_json or "{}")
+    data["scenarios"] = {k: v for k, v in data.get("scenarios", {}).items() if k == scenario}
+    return data
+
+
+def check_overwrite(path: Path, spec: GaitSpec, request: ValidateRequest, files) -> None:
+    """Refuse to replace the single-run (or sweep) artifact ``path`` when it holds a run with
+    other inputs: another resolved spec (other scenarios aside), ``--model`` or controllers.
+
+    A damaged file, or one of the same inputs, is replaced. :class:`OverwriteError` names up
+    to four differing inputs.
+    """
+    if not Path(path).is_file():
+        return
+    try:
+        old = load(path)
+    except ArtifactError:
+        return
+    sc = request.scenario
+    diffs = spec_differences(
+        _scenario_spec(str(old.attrs.get("spec_json", "")), sc),
+        _scenario_spec(canonical_json(spec), sc),
+    )
+    sha = files.model_attrs.get("model_sha256")
+    if old.attrs.get("model_sha256", sha) != sha:
+        diffs.append("--model")
+    ran = sorted(set(old.root.groups) & set(CONTROLLERS))
+    if ran and ran != sorted(request.controllers):
+        diffs.append(f"--controller ({','.join(ran)} before)")
+    if diffs:
+        more = f" and {len(diffs) - 4} more" if len(diffs) > 4 else ""
+        raise OverwriteError(
+            f"{path} holds a run with other inputs ({', '.join(diffs[:4])}{more}); pass --force "
+            "to replace it, or move it away first to keep it"
+        )
+
+
 def run_validate(
     spec: GaitSpec,
     out_dir: Path,
@@ -214,9 +262,12 @@ def run_validate(
     spec_arg: str = "SPEC",
     progress: Callable[[str], None] = lambda _m: None,
     on_trial: Callable[..., None] = lambda _label, _rec, _recs, _total: None,
+    force: bool = False,
 ) -> tuple[Path, Group]:
     """Check the request, read its upstream, run the validate stage, write its artifact and
-    figures; returns the artifact's path and root group."""
+    figures; returns the artifact's path and root group. A single run or sweep does not
+    replace the artifact of a run with other inputs unless ``force`` (:func:`check_overwrite`).
+    """
     request.check(spec)  # one line before any work
     if request.model_path is not None:
         from robustgait.sim.a1 import load_scene
@@ -226,6 +277,9 @@ def run_validate(
     inputs = [artifact_path(out_dir, s) for s in stages]
     upstream = read_upstream(spec, out_dir, stages, spec_arg)
     files = CampaignFiles(spec, out_dir, request, inputs, progress)
+    if not request.campaign and not force:
+        mode = "sweep" if request.mode == "sweep" else "single"
+        check_overwrite(files.path(mode), spec, request, files)
     t0 = time.perf_counter()
     result = validate_stage.run(spec, request, upstream, files, progress, on_trial)
     path = files.path(result.mode)

@@ -224,6 +224,27 @@ def test_the_record_store_sets_a_damaged_record_aside(tmp_path) -> None:
     assert sorted(p.name for p in store.damaged_dir.iterdir())[:2] == ["h2-s3.1.json", "h2-s3.json"]
 
 
+def test_a_campaign_key_mismatch_names_the_fields_and_what_to_copy(tmp_path) -> None:
+    import json as _json
+
+    from robustgait.spec import canonical_json, load_spec
+    from robustgait.validation.records import CampaignMismatch
+
+    def about(*sets: str) -> dict:
+        return {"spec": _json.loads(canonical_json(load_spec(DEFAULT_SPEC, list(sets))))}
+
+    key = {"spec_sha256": "a", "magnitude": 55.0}
+    RecordStore(tmp_path, key, about=about())
+    with pytest.raises(CampaignMismatch) as exc:
+        RecordStore(tmp_path, {**key, "spec_sha256": "b"},
+                    about=about("scenarios.random_force.correlation_time_s=0.3"),
+                    inputs=("gait.h5", "synth.h5"))  # fmt: skip
+    msg = str(exc.value)
+    assert "spec (scenarios.random_force.correlation_time_s)" in msg, msg
+    assert "copy gait.h5, synth.h5 into it" in msg and "\n" not in msg
+    RecordStore(tmp_path, key, about=about())  # the same campaign resumes
+
+
 def test_a_damaged_campaign_manifest_is_one_line(tmp_path) -> None:
     from robustgait.validation.records import CampaignMismatch
 

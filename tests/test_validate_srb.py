@@ -203,3 +203,57 @@ def test_touchdown_reanchoring_is_refused_before_any_work(tmp_path, mode) -> Non
     assert "applies to the A1 layered loop only" in r.output
     assert len(r.output.strip().splitlines()) == 1
     assert not any(tmp_path.iterdir())
+
+
+# ----------------------------------------------------------------------------- overwrite
+def _single_artifact(tmp_path, spec, controllers=("normal", "h2")):
+    from robustgait.artifacts import Group, write_artifact
+
+    path = tmp_path / "validate" / "srb-push.h5"
+    root = Group(groups={c: Group(attrs={"survived": True}) for c in controllers})
+    return write_artifact(path, "validate", spec, root)
+
+
+class _Files:
+    model_attrs: dict = {}
+
+
+def _request(controllers=("normal", "h2")):
+    from robustgait.validation.request import make_request
+
+    return make_request(plant="srb", scenario="push", controllers=controllers)
+
+
+def test_a_single_run_of_other_inputs_is_not_overwritten(tmp_path):
+    from robustgait.pipeline import OverwriteError, check_overwrite
+
+    spec = load_spec(DEFAULT_SPEC)
+    path = _single_artifact(tmp_path, spec)
+    check_overwrite(path, spec, _request(), _Files())  # the same inputs: replaced
+    other_scenario = load_spec(DEFAULT_SPEC, ["scenarios.flat.duration_s=3"])
+    check_overwrite(path, other_scenario, _request(), _Files())  # not what this run reads
+    stronger = load_spec(DEFAULT_SPEC, ["scenarios.push.peak_N=120", "synth.W_v=0.001"])
+    with pytest.raises(OverwriteError) as exc:
+        check_overwrite(path, stronger, _request(), _Files())
+    msg = str(exc.value)
+    assert "scenarios.push.peak_N" in msg and "synth.W_v" in msg and "--force" in msg
+    with pytest.raises(OverwriteError, match="--controller"):
+        check_overwrite(path, spec, _request(("normal",)), _Files())
+    path.write_bytes(b"damaged")
+    check_overwrite(path, stronger, _request(), _Files())  # a damaged file is replaced
+
+
+def test_validate_refuses_to_overwrite_a_run_of_other_inputs_without_force(pipeline):
+    args = ["validate", str(DEFAULT_SPEC), "--out", str(pipeline), "--scenario", "push",
+            "--controller", "normal", "--set", "scenarios.push.duration_s=5.5",
+            "--set", "scenarios.push.end_s=5.5"]  # fmt: skip
+    path = pipeline / "validate" / "srb-push.h5"
+    assert CliRunner().invoke(app, args).exit_code == 0
+    before = path.read_bytes()
+    r = CliRunner().invoke(app, [*args, "--set", "scenarios.push.peak_N=60"])
+    assert r.exit_code == 2 and "scenarios.push.peak_N" in r.output, r.output
+    assert [ln for ln in r.output.splitlines() if ln.strip()][-1].startswith("error: ")
+    assert path.read_bytes() == before
+    r = CliRunner().invoke(app, [*args, "--set", "scenarios.push.peak_N=60", "--force"])
+    assert r.exit_code == 0 and f"wrote {path}" in r.output, r.output
+    path.unlink()

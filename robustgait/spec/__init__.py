@@ -15,6 +15,7 @@ from robustgait.spec.load import (
     apply_overrides,
     canonical_json,
     load_spec,
+    spec_differences,
     spec_sha256,
 )
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
@@ -25,5 +26,5 @@ __all__ = [
     "LEG_NAMES", "MPC", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet", "Gait",
     "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth",
     "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "load_spec",
-    "spec_sha256",
+    "spec_differences", "spec_sha256",
 ]

@@ -104,3 +104,19 @@ def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:
 
 def spec_sha256(spec: GaitSpec, stage: str | None = None) -> str:
     return hashlib.sha256(canonical_json(spec, stage).encode()).hexdigest()
+
+
+def spec_differences(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """Dotted names of the fields whose values differ between two spec dumps (the dicts of
+    ``json.loads(canonical_json(spec))``), e.g. ``['scenarios.push.peak_N', 'synth.W_v']``;
+    a field present in one only counts as differing."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out: list[str] = []
+        for k in sorted(set(old) | set(new)):
+            name = f"{prefix}.{k}" if prefix else str(k)
+            if k not in old or k not in new:
+                out.append(name)
+            else:
+                out += spec_differences(old[k], new[k], name)
+        return out
+    return [] if old == new else [prefix or "spec"]

@@ -32,6 +32,7 @@ from typing import Any
 
 from robustgait.errors import UserError
 from robustgait.files import write_text_atomic
+from robustgait.spec import spec_differences
 from robustgait.validation.runner import TrialRecord
 
 __all__ = ["CampaignMismatch", "RecordStore"]
@@ -45,14 +46,26 @@ def _no_warning(_msg: str) -> None:
     pass
 
 
+ABOUT = "about"
+"""The manifest entry that explains the key without being part of it: the resolved spec of
+the campaign's scenario (``about.spec``), so a refusal can name the fields that differ."""
+
+
 class RecordStore:
     """Append-only trial records of one campaign, keyed by (controller, seed).
 
-    ``warn`` gets one line per damaged record that :meth:`load` moves aside.
+    ``warn`` gets one line per damaged record that :meth:`load` moves aside. ``about`` is
+    stored beside the key (:data:`ABOUT`), ``inputs`` the upstream artifacts a campaign in
+    another folder needs there (named when a folder of another campaign is refused).
     """
 
     def __init__(
-        self, folder: Path, key: dict[str, Any], warn: Callable[[str], None] = _no_warning
+        self,
+        folder: Path,
+        key: dict[str, Any],
+        warn: Callable[[str], None] = _no_warning,
+        about: dict[str, Any] | None = None,
+        inputs: tuple[str, ...] = (),
     ) -> None:
         self.folder = Path(folder)
         self.records_dir = self.folder / "records"
@@ -68,16 +81,33 @@ class RecordStore:
                     f"{manifest} is damaged, so its records cannot be matched to this campaign; "
                     f"remove the folder {self.folder} (its trials run again)"
                 ) from None
+            old_about = old.pop(ABOUT, {})
             diff = sorted(k for k in set(old) | set(key) if old.get(k) != key.get(k))
             if diff:
-                raise CampaignMismatch(
-                    f"{self.folder} holds a campaign with another {', '.join(diff)}; remove the "
-                    "folder or pass another --out to start a new campaign"
-                )
+                raise CampaignMismatch(self._mismatch(diff, old_about, about or {}, inputs))
         else:
             self.records_dir.mkdir(parents=True, exist_ok=True)
-            write_text_atomic(manifest, json.dumps(key, sort_keys=True, indent=1))
+            data = {**key, **({ABOUT: about} if about else {})}
+            write_text_atomic(manifest, json.dumps(data, sort_keys=True, indent=1))
         self.records_dir.mkdir(parents=True, exist_ok=True)
+
+    def _mismatch(
+        self, diff: list[str], old: dict[str, Any], new: dict[str, Any], inputs: tuple[str, ...]
+    ) -> str:
+        """One line: what differs (the spec fields by name when both manifests tell) and the
+        two ways on (remove the folder, or another --out holding copies of ``inputs``)."""
+        fields = list(diff)
+        if "spec_sha256" in diff and "spec" in old and "spec" in new:
+            named = spec_differences(old["spec"], new["spec"])
+            if named:
+                more = f" and {len(named) - 4} more" if len(named) > 4 else ""
+                fields[fields.index("spec_sha256")] = f"spec ({', '.join(named[:4])}{more})"
+        n = len(list(self.records_dir.glob("*.json")))
+        copy = f"copy {', '.join(inputs)} into it" if inputs else "copy the upstream artifacts"
+        return (
+            f"{self.folder} holds a campaign with another {'; '.join(fields)}; remove the "
+            f"folder (its {n} records are lost) or pass --out DIR and {copy}"
+        )
 
     def path_of(self, controller: str, seed: int) -> Path:
         return self.records_dir / f"{controller}-s{seed}.json"
