@@ -402,5 +402,26 @@ def _print_group(info: dict, indent: str) -> None:
         _print_group(sub, indent + "  ")
 
 
+model_app = typer.Typer(no_args_is_help=True, help="Another A1 MJCF for --model.")
+app.add_typer(model_app, name="model")
+
+
+@model_app.command("convert")
+def model_convert(
+    src: Annotated[Path, typer.Argument(help="an A1 MJCF with our body and joint names")],
+    dst: Annotated[Path, typer.Argument(help="where the converted MJCF goes")],
+):
+    """Torque motors for servos, named feet, a floor: write a copy --model accepts."""
+    from robustgait.sim.a1.convert import convert_mjcf
+
+    try:
+        changes = convert_mjcf(src, dst)
+    except _user_errors() as exc:
+        _fail(_message(exc))
+    for line in changes or ["nothing to change"]:
+        out.print(f"  {line}", soft_wrap=True)
+    out.print(f"wrote {dst}; it passes the name, actuator and floor checks")
+
+
 def main() -> None:  # pragma: no cover
     app()

@@ -172,3 +172,53 @@ def test_a_calf_loaded_foot_carries_the_weight(cone: str) -> None:
     assert f[:, 2].sum() == pytest.approx(weight_N, rel=WEIGHT_RTOL)
     assert np.all(f[:, 2] > 0.1 * weight_N)  # every leg stands, none is read as swinging
     np.testing.assert_allclose(f, foot_forces_world(model, data), rtol=0, atol=FORCE_ATOL_N)
+
+
+# ----------------------------------------------------------------------------- convert
+def _menagerie_like(tmp_path: Path) -> Path:
+    """Our MJCF as Menagerie ships an A1: position servos (in another order, with a force
+    range), unnamed foot spheres without sites, no floor."""
+    import re
+
+    xml = a1_mjcf().replace(FLOOR, "")
+    xml = re.sub(r'<geom name="\w\w_foot" class="foot"', '<geom class="foot"', xml)
+    xml = re.sub(r'\s*<site name="\w\w_foot"[^>]*/>', "", xml)
+    motors = re.findall(r'    <motor name="(\w+)" joint="(\w+)" class="a1"/>\n', xml)
+    assert len(motors) == 12
+    servos = "".join(f'    <position name="{n}" joint="{j}" kp="100" forcerange="-30 30"/>\n'
+                     for n, j in reversed(motors))  # fmt: skip
+    xml = re.sub(r'(    <motor name="\w+" joint="\w+" class="a1"/>\n)+', servos, xml)
+    return _write(tmp_path, xml)
+
+
+def test_model_convert_makes_a_model_the_checks_accept(tmp_path) -> None:
+    src, dst = _menagerie_like(tmp_path), tmp_path / "converted" / "a1.xml"
+    with pytest.raises(ValueError):
+        load_scene(src)
+    dst.parent.mkdir()
+    r = CliRunner().invoke(app, ["model", "convert", str(src), str(dst)])
+    assert r.exit_code == 0, r.output
+    assert "12 actuators turned into torque motors" in r.output and "floor" in r.output
+    theirs, ours = load_scene(dst), load_model()
+    np.testing.assert_array_equal(theirs.actuator_ctrlrange, np.tile([-30.0, 30.0], (12, 1)))
+    # the same torque on the same state moves the same joints by the same generalized force
+    for model in (theirs, ours):
+        model.actuator_ctrlrange[:] = [-30.0, 30.0]
+    tau = np.linspace(-20.0, 20.0, 12)
+    forces = []
+    for model in (theirs, ours):
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        data.ctrl[:] = tau
+        mujoco.mj_forward(model, data)
+        forces.append(data.qfrc_actuator.copy())
+    np.testing.assert_array_equal(forces[0], forces[1])
+    np.testing.assert_array_equal(forces[0][6:], tau)
+
+
+def test_model_convert_names_what_it_cannot_fix(tmp_path) -> None:
+    src = _write(tmp_path, a1_mjcf().replace('<body name="RL_calf"', '<body name="RL_shank"'))
+    r = CliRunner().invoke(app, ["model", "convert", str(src), str(tmp_path / "out.xml")])
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert r.exit_code == 2 and len(lines) == 1 and "RL_calf" in lines[0], r.output
+    assert not (tmp_path / "out.xml").exists()
