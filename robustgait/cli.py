@@ -213,7 +213,11 @@ def validate(
         Path | None, typer.Option("--model", help="another A1 MJCF with our names (a1)")
     ] = None,
     video: Annotated[
-        Path | None, typer.Option("--video", help="render an mp4 per controller (a1)")
+        Path | None,
+        typer.Option("--video", help="render FILE-<controller>.mp4 per controller (a1)"),
+    ] = None,
+    video_size: Annotated[
+        str | None, typer.Option("--video-size", help="WIDTHxHEIGHT of --video (default 320x240)")
     ] = None,
     viewer: Annotated[bool, typer.Option("--viewer", help="open MuJoCo's viewer (a1)")] = False,
     force: Annotated[
@@ -244,7 +248,8 @@ def validate(
             scenario=scenario, controllers=names, seed=seed, trials=trials, workers=workers,
             scheduler=scheduler, cluster=cluster, calibrate=calibrate or None,
             calibrate_trials=calibrate_trials, model_path=None if model is None else str(model),
-            video=None if video is None else str(video), viewer=viewer or None,
+            video=None if video is None else str(video), video_size=video_size,
+            viewer=viewer or None,
         )  # fmt: skip
         if video is not None:
             from robustgait.sim.video import check_video_writer

@@ -378,6 +378,11 @@ def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) 
         (["--scenario", "payload_push"], "payload_kg = 4.54, which only the A1 has"),
         (["--scenario", "push", "--plant", "a1", "--sweep", "peak"], "use --plant srb"),
         (["--scenario", "flat", "--video", "x.mp4"], "use --plant a1"),
+        (["--scenario", "flat", "--plant", "a1", "--video-size", "640x480"], "add --video"),
+        (["--scenario", "flat", "--plant", "a1", "--video", "x.mp4", "--video-size", "big"],
+         "WIDTHxHEIGHT"),
+        (["--scenario", "flat", "--plant", "a1", "--video", "x.mp4", "--video-size", "641x480"],
+         "must be even"),
         (["--scenario", "random_force", "--plant", "xyz"], "--plant xyz"),
         (["--scenario", "random_force", "--trials", "2",
           "--set", "scenarios.random_force.seed=3"], "pass --seed 3"),
@@ -456,3 +461,15 @@ def test_raw_term_peak_is_the_stance_masked_term_before_the_limit() -> None:
     # k = 0: FR in stance, 100 N (beyond v_max_N = 1: raw, not limited); k = 1: FL, 7 N
     assert raw_term_peak_N(law, log) == 100.0
     assert raw_term_peak_N(law, log, law_on_s=1.0) == 7.0
+
+
+def test_a1_video_paths_are_printed(pipeline, tmp_path) -> None:
+    r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "flat", "--controller",
+             "normal", "--video", str(tmp_path / "run.mp4"), "--video-size", "160x120",
+             "--set", "scenarios.flat.duration_s=0.2")  # fmt: skip
+    if r.exit_code == 2 and "video" in r.output:  # no EGL or no mp4 writer here
+        pytest.skip(r.output.strip())
+    assert r.exit_code == 0, r.output
+    assert f"wrote {tmp_path / 'run-normal.mp4'}" in r.output
+    assert (tmp_path / "run-normal.mp4").stat().st_size > 0
+    (pipeline / "validate" / "a1-flat.h5").unlink()

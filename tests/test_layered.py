@@ -332,3 +332,18 @@ def test_position_reference_is_the_one_reanchoring_switch(
 def test_loop_settings_refuse_a_bad_feedback() -> None:
     with pytest.raises(LayeredConfigError, match="feedback"):
         LoopSettings(feedback="somewhere")  # type: ignore[arg-type]
+
+
+def test_video_frames_take_the_requested_size(spec, law, tmp_path, monkeypatch) -> None:
+    """--video-size 1600x900: beyond the model's 1280 x 720 offscreen buffer, which grows."""
+    import robustgait.sim.video as video
+
+    monkeypatch.setattr(video, "_writer_kind", lambda: "ffmpeg")
+    monkeypatch.setattr(video, "_Sink", _FrameSink)
+    _FrameSink.frames = []
+    try:
+        run_a1_trial(spec, spec.scenario("flat"), law, video=tmp_path / "run.mp4",
+                     video_size=(1600, 900), duration_s=0.05)  # fmt: skip
+    except VideoError as exc:  # no EGL on this machine: nothing to test
+        pytest.skip(str(exc))
+    assert _FrameSink.frames and _FrameSink.frames[0].shape == (900, 1600, 3)

@@ -136,7 +136,7 @@ class VideoRecorder:
     path : Path
         Output ``.mp4``.
     width, height : int
-        Frame size in pixels (the model's offscreen buffer is 1280 x 720 at most).
+        Frame size in pixels (the model's offscreen buffer grows to hold it).
     """
 
     def __init__(
@@ -144,6 +144,8 @@ class VideoRecorder:
     ) -> None:
         self.path = Path(path)
         kind = check_video_writer(self.path)
+        g = model.vis.global_  # the offscreen buffer must hold a frame: grow it if needed
+        g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
         self.renderer = _egl_renderer(model, width, height)
         scene = self.renderer.scene
         for flag in (

@@ -189,8 +189,11 @@ def _single(spec, request, sc: Scenario, laws, z0, extra, progress) -> ValidateR
             vid = None if video is None else Path(video)
             vid = None if vid is None else vid.with_name(f"{vid.stem}-{c}{vid.suffix}")
             log = run_a1_trial(
-                spec, sc, law, video=vid, viewer=request.viewer, model_path=request.model_path
-            )
+                spec, sc, law, video=vid, video_size=request.frame_size, viewer=request.viewer,
+                model_path=request.model_path,
+            )  # fmt: skip
+            if vid is not None:
+                progress(f"  wrote {vid}")
             law_on = spec.a1.law_start_s
         a = log.attrs
         why = "" if a["survived"] else f" (t = {a['failure_time_s']:.2f} s: {a['failure_reason']})"

@@ -91,6 +91,7 @@ def run_a1_trial(
     law: RobustLaw,
     *,
     video: Path | None = None,
+    video_size: tuple[int, int] | None = None,
     viewer: bool = False,
     progress: Callable[[float], None] | None = None,
     config: LayeredConfig | None = None,
@@ -109,6 +110,8 @@ def run_a1_trial(
         The robust term of eq. (22), phase-locked to the gait clock.
     video : Path, optional
         Write an mp4 (offscreen EGL rendering, 30 fps) of the run here.
+    video_size : (int, int), optional
+        Its frames' (width, height) in pixels (default 320 x 240).
     viewer : bool
         Show the run in MuJoCo's passive viewer, paced to real time (needs a display; a
         one-line :class:`~robustgait.sim.video.ViewerError` otherwise).
@@ -158,7 +161,7 @@ def run_a1_trial(
     force = disturbance(scenario, config.law_start_s + config.law_ramp_s)
     loop = layered_loop(spec, law, model, force, config)
     if video is not None:
-        recorder_video = VideoRecorder(model, Path(video))
+        recorder_video = VideoRecorder(model, Path(video), *(video_size or ()))
     if viewer:
         view = open_viewer_fn(model, loop.data)
     rec = Recorder(int(math.ceil(T / loop.dt)) + 2)  # samples k dt <= T, and one spare

@@ -54,6 +54,7 @@ OPTION: dict[str, str] = {
     "calibrate_trials": "--calibrate-trials",
     "model_path": "--model",
     "video": "--video",
+    "video_size": "--video-size",
     "viewer": "--viewer",
 }
 #: The one-line reason of a count below its minimum.
@@ -65,8 +66,10 @@ AT_LEAST: dict[str, str] = {
 }
 #: Options that only a campaign (``--trials``) reads.
 CAMPAIGN_ONLY = ("seed", "calibrate", "calibrate_trials", "workers", "scheduler", "cluster")
+#: The largest --video-size (4K UHD).
+MAX_VIDEO_SIZE = (3840, 2160)
 #: Options that only the full-order robot reads.
-A1_ONLY = ("model_path", "video", "viewer")
+A1_ONLY = ("model_path", "video", "video_size", "viewer")
 
 
 class ValidateRequest(BaseModel):
@@ -87,6 +90,9 @@ class ValidateRequest(BaseModel):
     calibrate_trials: int = Field(10, ge=1, description="seeds per calibration magnitude")
     model_path: str | None = Field(None, description="another A1 MJCF with our names")
     video: str | None = Field(None, description="an mp4 per controller (single A1 runs)")
+    video_size: str | None = Field(
+        None, pattern=r"^[1-9][0-9]*x[1-9][0-9]*$", description="WIDTHxHEIGHT of the video (px)"
+    )
     viewer: bool = False
 
     @model_validator(mode="after")
@@ -113,6 +119,15 @@ class ValidateRequest(BaseModel):
             raise ValueError("--calibrate-trials sets the calibration's seeds: add --calibrate")
         if self.calibrate and "normal" not in self.controllers:
             raise ValueError("--calibrate sets the difficulty for the normal MPC: include it")
+        if self.video_size is not None:
+            if self.video is None:
+                raise ValueError("--video-size sets the frames of --video: add --video FILE.mp4")
+            w, h = self.frame_size
+            if w % 2 or h % 2 or w > MAX_VIDEO_SIZE[0] or h > MAX_VIDEO_SIZE[1]:
+                raise ValueError(
+                    f"--video-size {self.video_size}: width and height must be even (H.264) "
+                    f"and at most {MAX_VIDEO_SIZE[0]}x{MAX_VIDEO_SIZE[1]}, e.g. 1280x720"
+                )
         if self.mode == "trials" and (self.video is not None or self.viewer):
             raise ValueError("--video and --viewer show one run: drop --trials to use them")
         if self.plant == "srb":
@@ -123,6 +138,14 @@ class ValidateRequest(BaseModel):
         if self.plant == "a1" and self.mode == "sweep":
             raise ValueError("margin sweeps run on the template: use --plant srb")
         return self
+
+    @property
+    def frame_size(self) -> tuple[int, int] | None:
+        """``video_size`` as (width, height) pixels; None for the default size."""
+        if self.video_size is None:
+            return None
+        w, h = self.video_size.split("x")
+        return int(w), int(h)
 
     @property
     def campaign(self) -> bool:
@@ -168,5 +191,7 @@ def make_request(**fields: object) -> ValidateRequest:
         if e["loc"]:
             field = str(e["loc"][0])
             msg = AT_LEAST.get(field, msg) if e["type"] == "greater_than_equal" else msg
+            if e["type"] == "string_pattern_mismatch" and field == "video_size":
+                msg = "give WIDTHxHEIGHT in pixels, e.g. 1280x720"
             raise ValidateError(f"{OPTION.get(field, field)} {e.get('input')}: {msg}") from None
         raise ValidateError(msg) from None
