@@ -43,7 +43,7 @@ from robustgait.sim.terrain import BlockTerrain
 from robustgait.sim.timing import LoopTimer
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.a1_log import Recorder, assemble_log
-from robustgait.validation.trial import Outcome, TrialLog
+from robustgait.validation.trial import Outcome, TrialLog, tilt_reason
 
 __all__ = ["A1TrialError", "build_scene", "measured_orbit", "run_a1_trial"]
 
@@ -76,7 +76,7 @@ def _check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str
         return "simulation diverged (state not finite)"
     tilt = max(abs(x[6]), abs(x[7]))
     if tilt > f.max_tilt_rad:
-        return f"tilt {math.degrees(tilt):.0f} deg beyond the limit"
+        return tilt_reason(tilt, f.max_tilt_rad)
     if not f.com_height_min_m <= x[2] <= f.com_height_max_m:
         return f"COM height {x[2]:.3f} m outside the band"
     for leg in np.flatnonzero(stance).tolist():
@@ -232,7 +232,13 @@ def run_a1_trial(
 
 
 def _geom_name(model: mujoco.MjModel, g: int) -> str:
-    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+    """The geom's name, else its body's (``FR_calf link``): a failure names the link, never a
+    bare geom number."""
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+    if not name:
+        body = int(model.geom_bodyid[g])
+        link = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body {body}"
+        name = "ground" if body == 0 else f"{link} link"
     return "ground" if name == "floor" else name
 
 

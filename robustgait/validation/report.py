@@ -205,6 +205,9 @@ def _has_force(root: Group) -> bool:
     return json.loads(root.attrs["scenario_json"])["kind"] != "none"
 
 
+TALLY_SHOWN = 3  # failure reasons printed per controller; the rest are counted
+
+
 def summary_lines(root: Group) -> list[str]:
     """The printed statistics of a campaign artifact's root group."""
     a = root.attrs
@@ -212,7 +215,7 @@ def summary_lines(root: Group) -> list[str]:
     cal = a["calibrated_magnitude"]
     lines = [
         f"{a['plant']} {a['scenario']}: {a['magnitude_field']} = {a['magnitude']:g} {unit} "
-        f"(paper {a['paper_magnitude']:g} {unit}"
+        f"(spec {a['paper_magnitude']:g} {unit}"
         + (f", calibrated {cal:g} {unit})" if not math.isnan(cal) else ")")
         + (f", forces from t = {a['force_start_s']:g} s" if _has_force(root) else "")
         + f", {a['trials_done']} of "
@@ -236,7 +239,10 @@ def summary_lines(root: Group) -> list[str]:
         lines.append(line)
         tally = json.loads(g["failure_tally_json"])
         if tally:
-            top = "; ".join(f"{k} x{n}" for k, n in list(tally.items())[:3])
+            top = "; ".join(f"{k} x{n}" for k, n in list(tally.items())[:TALLY_SHOWN])
+            if len(tally) > TALLY_SHOWN:
+                rest = sum(list(tally.values())[TALLY_SHOWN:])
+                top += f"; {len(tally) - TALLY_SHOWN} more reasons x{rest} (see failure_tally_json)"
             lines.append(
                 f"         failures (median at {g['median_failure_time_s']:.2f} s, "
                 f"{g['median_failure_distance_m']:.2f} m): {top}"

@@ -28,7 +28,7 @@ from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.metrics import recovery_time_s
-from robustgait.validation.trial import Outcome, TrialLog, check_plant_reference
+from robustgait.validation.trial import Outcome, TrialLog, check_plant_reference, tilt_reason
 
 ACTIVE_TOL_N = 1e-6  # a projection that moves a force by less than this is not "active"
 
@@ -40,7 +40,7 @@ def check_failure(loop: TemplateLoop, spec: GaitSpec, k: int, z: np.ndarray) -> 
     if not np.all(np.isfinite(z)):
         return "state not finite"
     if max(abs(x[6]), abs(x[7])) > f.max_tilt_rad:
-        return f"tilt {np.degrees(max(abs(x[6]), abs(x[7]))):.0f} deg beyond the limit"
+        return tilt_reason(max(abs(x[6]), abs(x[7])), f.max_tilt_rad)
     if not f.com_height_min_m <= x[2] <= f.com_height_max_m:
         return f"COM height {x[2]:.3f} m outside the band"
     R = rotation_zyx(x[6:9])

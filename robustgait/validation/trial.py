@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +32,14 @@ class TrialLog:
 
     def to_group(self) -> Group:
         return Group(data=dict(self.data), attrs=dict(self.attrs), units=dict(self.units))
+
+
+def tilt_reason(tilt_rad: float, limit_rad: float) -> str:
+    """The failure reason of a roll or pitch beyond ``failure.max_tilt_rad``, e.g. "tilt 35°
+    exceeded the 34° limit" (one decimal where whole degrees would read equal)."""
+    a, b = math.degrees(tilt_rad), math.degrees(limit_rad)
+    digits = 0 if round(a) != round(b) else 1
+    return f"tilt {a:.{digits}f}° exceeded the {b:.{digits}f}° limit"
 
 
 @dataclass(frozen=True)
