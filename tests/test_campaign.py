@@ -463,13 +463,29 @@ def test_raw_term_peak_is_the_stance_masked_term_before_the_limit() -> None:
     assert raw_term_peak_N(law, log, law_on_s=1.0) == 7.0
 
 
-def test_a1_video_paths_are_printed(pipeline, tmp_path) -> None:
+def test_a1_video_paths_are_printed(pipeline, tmp_path, monkeypatch) -> None:
+    import robustgait.sim.video as video
+
+    frames: list = []
+
+    class Sink:  # stands in for the mp4 writer (neither imageio nor ffmpeg on CI machines)
+        def __init__(self, path, kind, width, height) -> None:
+            self.path = path
+
+        def write(self, frame) -> None:
+            frames.append(frame.shape)
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(video, "_writer_kind", lambda: "ffmpeg")
+    monkeypatch.setattr(video, "_Sink", Sink)
     r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "flat", "--controller",
              "normal", "--video", str(tmp_path / "run.mp4"), "--video-size", "160x120",
              "--set", "scenarios.flat.duration_s=0.2")  # fmt: skip
-    if r.exit_code == 2 and "video" in r.output:  # no EGL or no mp4 writer here
+    if r.exit_code == 2 and "EGL" in r.output:  # no offscreen rendering on this machine
         pytest.skip(r.output.strip())
     assert r.exit_code == 0, r.output
     assert f"wrote {tmp_path / 'run-normal.mp4'}" in r.output
-    assert (tmp_path / "run-normal.mp4").stat().st_size > 0
+    assert frames and frames[0] == (120, 160, 3)
     (pipeline / "validate" / "a1-flat.h5").unlink()
