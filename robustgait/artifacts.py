@@ -4,17 +4,23 @@
 Every artifact carries root attributes ``schema``, ``schema_version``, ``robustgait_version``,
 ``created_utc``, ``spec_json`` (the whole resolved spec), ``spec_sha256`` (its hash),
 ``stage_spec_sha256`` (the hash of the spec sections the stage depends on,
-:data:`robustgait.spec.STAGE_SECTIONS`) and ``inputs_json`` (the upstream files with their
-sha256). A read refuses a file whose schema, version, stage spec hash or upstream hash does not
-match, with a one-line message that names the command to re-run.
+:data:`robustgait.spec.STAGE_SECTIONS`), ``inputs_json`` (the upstream files with their
+sha256), ``dependency_versions_json`` (the versions of the packages that decide the numbers,
+:data:`DEPENDENCIES`) and ``git_commit`` (the project's commit, "unknown" outside a git
+checkout, with "+dirty" when the tree has changes). A read refuses a file whose schema,
+version, stage spec hash or upstream hash does not match, with a one-line message that names
+the command to re-run.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
+import importlib.metadata
 import json
 import os
+import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,9 +38,46 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "gait": 3,  # 2: drift_m (relative periodic orbit); 3: tune.h5 upstream
     "linearize": 1,
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
-    "synth": 2,  # 2: S, sector_min, stagewise norms on the synthesized output
+    "synth": 3,  # 2: S, sector_min, stagewise norms on the synthesized output; 3: the flags
+    # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
+
+
+DEPENDENCIES = ("numpy", "scipy", "cvxpy", "clarabel", "daqp", "mujoco", "numba", "h5py")
+"""The packages whose versions every artifact records: they decide its numbers."""
+
+
+@functools.cache
+def dependency_versions() -> dict[str, str]:
+    """Installed version of each of :data:`DEPENDENCIES` ("not installed" if absent)."""
+    out = {}
+    for name in DEPENDENCIES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+@functools.cache
+def git_commit() -> str:
+    """The commit of the checkout the package runs from (``+dirty`` with uncommitted
+    changes), or "unknown" when it is not a git checkout or git is missing."""
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10,
+            check=True,
+        ).stdout.strip()  # fmt: skip
+
+    try:
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{commit}+dirty" if dirty else commit
 
 
 class ArtifactError(UserError, RuntimeError):
@@ -109,6 +152,7 @@ def write_artifact(
         sort_keys=True,
         separators=(",", ":"),
     )
+
     def fill(tmp: Path) -> None:
         with h5py.File(tmp, "w") as h:
             h.attrs["schema"] = f"robustgait/{stage}"
@@ -119,6 +163,8 @@ def write_artifact(
             h.attrs["spec_sha256"] = spec_sha256(spec)
             h.attrs["stage_spec_sha256"] = spec_sha256(spec, stage)
             h.attrs["inputs_json"] = inputs_json
+            h.attrs["dependency_versions_json"] = json.dumps(dependency_versions(), sort_keys=True)
+            h.attrs["git_commit"] = git_commit()
             _write_group(h, root)
 
     write_atomic(path, fill)
@@ -215,8 +261,24 @@ def is_current(path: Path, stage: str, spec: GaitSpec) -> bool:
     return True
 
 
-def describe(path: Path) -> dict[str, Any]:
-    """Provenance, attributes and dataset shapes of an artifact (for ``robustgait inspect``)."""
+INSPECT_MAX_VALUES = 12
+"""``inspect`` prints the values of datasets with at most this many entries (a gain row, a
+stance mask, a multiplier set); larger ones by shape only."""
+
+
+def _value(arr: np.ndarray) -> Any:
+    a = np.asarray(arr)
+    if a.dtype.kind in "SOU":
+        return a.astype(str).tolist()
+    if a.dtype.kind == "c":
+        return [str(complex(x)) for x in a.ravel()] if a.ndim else str(complex(a))
+    return a.tolist()
+
+
+def describe(path: Path, with_spec: bool = False) -> dict[str, Any]:
+    """Provenance, attributes, dataset shapes and the values of small datasets (at most
+    :data:`INSPECT_MAX_VALUES` entries) of an artifact (for ``robustgait inspect``); the
+    resolved spec under ``spec_json`` with ``with_spec``."""
     art = load(path)
 
     def walk(g: Group) -> dict[str, Any]:
@@ -231,6 +293,7 @@ def describe(path: Path) -> dict[str, Any]:
                     "shape": list(np.shape(arr)),
                     "dtype": str(np.asarray(arr).dtype),
                     **({"units": g.units[name]} if name in g.units else {}),
+                    **({"value": _value(arr)} if np.size(arr) <= INSPECT_MAX_VALUES else {}),
                 }
                 for name, arr in g.data.items()
             },
@@ -239,4 +302,6 @@ def describe(path: Path) -> dict[str, Any]:
 
     out = walk(art.root)
     out["path"] = str(path)
+    if with_spec:
+        out["spec_json"] = art.attrs.get("spec_json", "")
     return out

@@ -7,8 +7,10 @@ stderr and exits with code 2, leaving no partial artifact.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -22,6 +24,25 @@ app = typer.Typer(
 )
 err = Console(stderr=True, highlight=False, markup=False)
 out = Console(highlight=False, markup=False)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from robustgait import __version__
+
+        out.print(f"robustgait {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="print the version"),
+    ] = False,
+) -> None:
+    """H2- and H-infinity-optimal robust MPC gains for periodic quadruped gaits."""
+
 
 SetOpt = Annotated[
     list[str] | None,
@@ -156,7 +177,10 @@ def run(
 @app.command()
 def validate(
     spec: SpecArg,
-    scenario: Annotated[str, typer.Option("--scenario", help="a [scenarios.NAME] of the spec")],
+    scenario: Annotated[
+        # "\\[" : rich would read "[scenarios.NAME]" in a help text as markup and drop it
+        str, typer.Option("--scenario", help="NAME of a \\[scenarios.NAME] table of the spec")
+    ],
     plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
     controller: Annotated[
         str,
@@ -195,9 +219,16 @@ def validate(
         Path | None, typer.Option("--model", help="another A1 MJCF with our names (a1)")
     ] = None,
     video: Annotated[
-        Path | None, typer.Option("--video", help="render an mp4 per controller (a1)")
+        Path | None,
+        typer.Option("--video", help="render FILE-<controller>.mp4 per controller (a1)"),
+    ] = None,
+    video_size: Annotated[
+        str | None, typer.Option("--video-size", help="WIDTHxHEIGHT of --video (default 320x240)")
     ] = None,
     viewer: Annotated[bool, typer.Option("--viewer", help="open MuJoCo's viewer (a1)")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="replace a single run's artifact of other inputs")
+    ] = False,
     set_: SetOpt = None,
     out_dir: OutOpt = None,
 ):
@@ -223,7 +254,8 @@ def validate(
             scenario=scenario, controllers=names, seed=seed, trials=trials, workers=workers,
             scheduler=scheduler, cluster=cluster, calibrate=calibrate or None,
             calibrate_trials=calibrate_trials, model_path=None if model is None else str(model),
-            video=None if video is None else str(video), viewer=viewer or None,
+            video=None if video is None else str(video), video_size=video_size,
+            viewer=viewer or None,
         )  # fmt: skip
         if video is not None:
             from robustgait.sim.video import check_video_writer
@@ -231,76 +263,142 @@ def validate(
             check_video_writer(video)
         with _progress_bar() as bar:
             path, _root = run_validate(
-                s, folder, request, str(spec), _progress, _CampaignProgress(bar, names)
+                s, folder, request, str(spec), _progress, _CampaignProgress(bar, names), force
             )
     except _user_errors() as exc:
         _fail(_message(exc))
     out.print(f"wrote {path}")
 
 
-class _CampaignProgress:
-    """A rich bar per campaign phase: ETA and the running success of each controller."""
+PLAIN_EVERY_TRIALS = 10  # without a terminal: a progress line per this many trials ...
+PLAIN_EVERY_S = 60.0  # ... or per this many seconds, whichever comes first
 
-    def __init__(self, bar, names: tuple[str, ...]) -> None:
+
+class _CampaignProgress:
+    """A rich bar per campaign phase: ETA and the running success of each controller.
+
+    Without a terminal (``bar`` None: a log file, CI, a batch job) the bar would show nothing
+    until the end; then one line goes to ``write`` per :data:`PLAIN_EVERY_TRIALS` trials or
+    :data:`PLAIN_EVERY_S` seconds, with the running counts.
+    """
+
+    def __init__(self, bar, names: tuple[str, ...], write=None, clock=time.monotonic) -> None:
         self.bar, self.names = bar, names
         self.tasks: dict[str, int] = {}
+        self.write = write or _progress
+        self.clock = clock
+        self.plain: dict[str, tuple[int, int, float]] = {}  # label -> (total, done, time)
 
     def __call__(self, label, rec, records, total) -> None:
         done = [r for r in records.values() if r.controller in self.names]
+        rates = []
+        for n in self.names:
+            mine = [r.survived for r in done if r.controller == n]
+            if mine:
+                rates.append(f"{n} {sum(mine)}/{len(mine)}")
+        if self.bar is None:
+            self._line(label, rec is None, len(done), total, " ".join(rates))
+            return
         if rec is None:  # (re)start: the records on disk are not this run's speed
             total = total or len(done) + 1
             if label in self.tasks:
                 self.bar.reset(self.tasks[label], total=total, completed=len(done))
             else:
                 self.tasks[label] = self.bar.add_task(label, total=total, completed=len(done))
-        rates = []
-        for n in self.names:
-            mine = [r.survived for r in done if r.controller == n]
-            if mine:
-                rates.append(f"{n} {sum(mine)}/{len(mine)}")
         task = self.tasks[label]
         self.bar.update(
             task, completed=len(done), description=f"{label}: {' '.join(rates) or 'starting'}"
         )
 
+    def _line(self, label: str, start: bool, done: int, total: int | None, rates: str) -> None:
+        now = self.clock()
+        if start or label not in self.plain:
+            self.plain[label] = (total or 0, done, now)
+            self.write(f"{label}: {done}/{total or '?'} trials done{'; ' + rates if rates else ''}")
+            return
+        total_, last, t_last = self.plain[label]
+        if done - last >= PLAIN_EVERY_TRIALS or now - t_last >= PLAIN_EVERY_S or done == total_:
+            self.plain[label] = (total_, done, now)
+            self.write(f"{label}: {done}/{total_ or '?'} trials done; {rates}")
 
-def _progress_bar():
+
+def _progress_bar(console=None):
+    """The campaign's bar on ``console`` (stderr), or None when that is not a terminal."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
         Progress,
+        TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
 
+    console = console or err
+    if not console.is_terminal:
+        return contextlib.nullcontext(None)
     return Progress(
-        "[progress.description]{task.description}",
+        # markup off: a description is plain text, as the console's (no "[...]" eaten)
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
-        "ETA",
+        TextColumn("ETA", markup=False),
         TimeRemainingColumn(),
-        console=err,
+        console=console,
         transient=True,
     )
+
+
+@app.command()
+def scenarios(spec: SpecArg, set_: SetOpt = None):
+    """List the spec's scenarios: kind, magnitude, duration, terrain and payload."""
+    s = _load(spec, set_, [])
+    if not s.scenarios:
+        out.print(f"{spec} defines no scenarios; add a [scenarios.NAME] table")
+        return
+    for name, sc in sorted(s.scenarios.items()):
+        out.print(f"{name:18s} {_scenario_summary(sc)}", soft_wrap=True)
+
+
+def _scenario_summary(sc) -> str:
+    parts = [f"{sc.kind:12s}"]
+    if sc.kind == "push":
+        parts.append(f"peak_N = {sc.peak_N:g} along {sc.axis}, {sc.start_s:g}-{sc.end_s:g} s")
+    elif sc.kind == "random_force":
+        parts.append(f"max_N = {sc.max_N:g}, correlation {sc.correlation_time_s:g} s")
+    if sc.terrain:
+        parts.append(
+            f"terrain_block_height_m = {sc.terrain_block_height_m:g} over "
+            f"{sc.terrain_length_m:g} m (a1)"
+        )
+    if sc.payload_kg:
+        parts.append(f"payload {sc.payload_kg:g} kg (a1)")
+    parts.append(f"{sc.duration_s:g} s")
+    return "; ".join(parts)
 
 
 @app.command()
 def inspect(
     file: Annotated[Path, typer.Argument(help="an artifact (.h5)")],
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    spec: Annotated[
+        bool, typer.Option("--spec", help="also print the resolved spec (spec_json)")
+    ] = False,
 ):
-    """Print an artifact's provenance, attributes and datasets."""
+    """Print an artifact's provenance, attributes and datasets (scalars and small arrays with
+    their values)."""
     from robustgait.artifacts import describe
 
     try:
-        info = describe(file)
+        info = describe(file, with_spec=spec)
     except _user_errors() as exc:
         _fail(_message(exc))
     if as_json:
         sys.stdout.write(json.dumps(info, indent=2, sort_keys=True, default=str) + "\n")
         return
     _print_group(info, "")
+    if spec:
+        out.print(f"spec_json = {info['spec_json']}", soft_wrap=True)
 
 
 def _print_group(info: dict, indent: str) -> None:
@@ -308,10 +406,32 @@ def _print_group(info: dict, indent: str) -> None:
         out.print(f"{indent}@{k} = {v}", soft_wrap=True)
     for name, d in info["datasets"].items():
         units = f" [{d['units']}]" if "units" in d else ""
-        out.print(f"{indent}{name}: {tuple(d['shape'])} {d['dtype']}{units}")
+        value = f" = {d['value']}" if "value" in d else ""
+        out.print(f"{indent}{name}: {tuple(d['shape'])} {d['dtype']}{units}{value}", soft_wrap=True)
     for name, sub in info["groups"].items():
         out.print(f"{indent}{name}/")
         _print_group(sub, indent + "  ")
+
+
+model_app = typer.Typer(no_args_is_help=True, help="Another A1 MJCF for --model.")
+app.add_typer(model_app, name="model")
+
+
+@model_app.command("convert")
+def model_convert(
+    src: Annotated[Path, typer.Argument(help="an A1 MJCF with our body and joint names")],
+    dst: Annotated[Path, typer.Argument(help="where the converted MJCF goes")],
+):
+    """Torque motors for servos, named feet, a floor: write a copy --model accepts."""
+    from robustgait.sim.a1.convert import convert_mjcf
+
+    try:
+        changes = convert_mjcf(src, dst)
+    except _user_errors() as exc:
+        _fail(_message(exc))
+    for line in changes or ["nothing to change"]:
+        out.print(f"  {line}", soft_wrap=True)
+    out.print(f"wrote {dst}; it passes the name, actuator and floor checks")
 
 
 def main() -> None:  # pragma: no cover

@@ -9,6 +9,7 @@ calibration through :class:`CampaignFiles`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -19,9 +20,11 @@ from types import ModuleType
 from robustgait import plots
 from robustgait.artifacts import (
     Artifact,
+    ArtifactError,
     Group,
     file_sha256,
     is_current,
+    load,
     read_artifact,
     write_artifact,
 )
@@ -29,12 +32,12 @@ from robustgait.assemble import apply_design
 from robustgait.control.robust_law import RobustLaw
 from robustgait.files import write_text_atomic
 from robustgait.plots.validation import validation_plots
-from robustgait.spec import GaitSpec
+from robustgait.spec import GaitSpec, canonical_json, spec_differences
 from robustgait.stages import floquet, gait, linearize, synth, tune
 from robustgait.stages import validate as validate_stage
 from robustgait.validation.campaign import OWN_MODEL, Calibration
 from robustgait.validation.executors import Executor, make_executor
-from robustgait.validation.laws import laws_from_artifacts, upstream_stages
+from robustgait.validation.laws import CONTROLLERS, laws_from_artifacts, upstream_stages
 from robustgait.validation.records import RecordStore
 from robustgait.validation.request import ValidateRequest
 
@@ -179,30 +182,56 @@ def load_laws(
     return laws_from_artifacts(rs, arts, controllers), arts
 
 
+def model_provenance(request: ValidateRequest) -> dict[str, str]:
+    """``model_path`` and ``model_sha256`` of an A1 validation: the ``--model`` file and its
+    sha256, or our own model and the sha256 of its generated MJCF (``a1_mjcf()``, the robot
+    without terrain or payload); nothing for the template plant."""
+    if request.plant != "a1":
+        return {}
+    if request.model_path:
+        path = Path(request.model_path)
+        return {"model_path": str(path.resolve()), "model_sha256": file_sha256(path)}
+    from robustgait.sim.a1 import a1_mjcf
+
+    digest = hashlib.sha256(a1_mjcf().encode()).hexdigest()
+    return {"model_path": "built-in (robustgait.sim.a1.a1_mjcf)", "model_sha256": digest}
+
+
 class CampaignFiles:
     """The files of one campaign (:class:`robustgait.stages.validate.CampaignIO`)."""
 
     def __init__(
-        self, spec: GaitSpec, out_dir: Path, request: ValidateRequest, inputs: list[Path]
+        self,
+        spec: GaitSpec,
+        out_dir: Path,
+        request: ValidateRequest,
+        inputs: list[Path],
+        warn: Callable[[str], None] = lambda _m: None,
     ) -> None:
         self.spec, self.out_dir, self.request, self.inputs = spec, out_dir, request, inputs
+        self.warn = warn  # one line per damaged record or calibration set aside
         model = request.model_path
         self.model_sha256 = file_sha256(Path(model)) if model else OWN_MODEL
+        self.model_attrs = model_provenance(request)
 
     def path(self, mode: str) -> Path:
         return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
 
     def store(self, mode: str, key: dict[str, object]) -> RecordStore:
-        return RecordStore(self.path(mode).with_suffix(""), key)
+        about = {"spec": _scenario_spec(canonical_json(self.spec), self.request.scenario)}
+        inputs = tuple(Path(p).name for p in self.inputs)
+        return RecordStore(self.path(mode).with_suffix(""), key, self.warn, about, inputs)
 
     def calibration_store(self, magnitude: float, key: dict[str, object]) -> RecordStore:
-        return RecordStore(self.path("calibration").with_suffix("") / f"m{magnitude:.6g}", key)
+        folder = self.path("calibration").with_suffix("") / f"m{magnitude:.6g}"
+        return RecordStore(folder, key, self.warn)
 
     def record_folder(self, mode: str) -> str:
         p = self.path(mode)
         return os.path.relpath(p.with_suffix(""), p.parent)
 
     def publish(self, mode: str, root: Group) -> None:
+        root.attrs.update(self.model_attrs)
         write_artifact(self.path(mode), "validate", self.spec, root, self.inputs)
 
     def save_calibration(self, cal: Calibration) -> None:
@@ -210,11 +239,63 @@ class CampaignFiles:
 
     def load_calibration(self) -> Calibration | None:
         p = self.path("calibration")
-        return Calibration.from_json(p.read_text()) if p.exists() else None
+        if not p.exists():
+            return None
+        try:
+            return Calibration.from_json(p.read_text())
+        except (ValueError, TypeError, KeyError, UnicodeDecodeError) as exc:
+            aside = p.with_suffix(".damaged.json")
+            os.replace(p, aside)
+            self.warn(f"warning: damaged calibration {p} ({type(exc).__name__}) moved to "
+                      f"{aside}; the calibration runs again")  # fmt: skip
+            return None
 
     def executor(self) -> Executor:
         r = self.request
         return make_executor(r.workers, r.scheduler, r.cluster)
+
+
+class OverwriteError(ArtifactError):
+    """A single validate run would replace the artifact of a run with other inputs."""
+
+
+def _scenario_spec(spec_json: str, scenario: str) -> dict:
+    """A spec dump with only ``scenario`` among the scenarios (what a run of it reads)."""
+    data = json.loads(spec_json or "{}")
+    data["scenarios"] = {k: v for k, v in data.get("scenarios", {}).items() if k == scenario}
+    return data
+
+
+def check_overwrite(path: Path, spec: GaitSpec, request: ValidateRequest, files) -> None:
+    """Refuse to replace the single-run (or sweep) artifact ``path`` when it holds a run with
+    other inputs: another resolved spec (other scenarios aside), ``--model`` or controllers.
+
+    A damaged file, or one of the same inputs, is replaced. :class:`OverwriteError` names up
+    to four differing inputs.
+    """
+    if not Path(path).is_file():
+        return
+    try:
+        old = load(path)
+    except ArtifactError:
+        return
+    sc = request.scenario
+    diffs = spec_differences(
+        _scenario_spec(str(old.attrs.get("spec_json", "")), sc),
+        _scenario_spec(canonical_json(spec), sc),
+    )
+    sha = files.model_attrs.get("model_sha256")
+    if old.attrs.get("model_sha256", sha) != sha:
+        diffs.append("--model")
+    ran = sorted(set(old.root.groups) & set(CONTROLLERS))
+    if ran and ran != sorted(request.controllers):
+        diffs.append(f"--controller ({','.join(ran)} before)")
+    if diffs:
+        more = f" and {len(diffs) - 4} more" if len(diffs) > 4 else ""
+        raise OverwriteError(
+            f"{path} holds a run with other inputs ({', '.join(diffs[:4])}{more}); pass --force "
+            "to replace it, or move it away first to keep it"
+        )
 
 
 def run_validate(
@@ -224,9 +305,12 @@ def run_validate(
     spec_arg: str = "SPEC",
     progress: Callable[[str], None] = lambda _m: None,
     on_trial: Callable[..., None] = lambda _label, _rec, _recs, _total: None,
+    force: bool = False,
 ) -> tuple[Path, Group]:
     """Check the request, read its upstream, run the validate stage, write its artifact and
-    figures; returns the artifact's path and root group."""
+    figures; returns the artifact's path and root group. A single run or sweep does not
+    replace the artifact of a run with other inputs unless ``force`` (:func:`check_overwrite`).
+    """
     spec = resolved_spec(spec, out_dir, spec_arg)
     request.check(spec)  # one line before any work
     if request.model_path is not None:
@@ -236,12 +320,16 @@ def run_validate(
     stages = validate_stage.upstream(request)
     inputs = [artifact_path(out_dir, s) for s in stages]
     upstream = read_upstream(spec, out_dir, stages, spec_arg)
-    files = CampaignFiles(spec, out_dir, request, inputs)
+    files = CampaignFiles(spec, out_dir, request, inputs, progress)
+    if not request.campaign and not force:
+        mode = "sweep" if request.mode == "sweep" else "single"
+        check_overwrite(files.path(mode), spec, request, files)
     t0 = time.perf_counter()
     result = validate_stage.run(spec, request, upstream, files, progress, on_trial)
     path = files.path(result.mode)
     if not request.campaign:  # a campaign publishes its artifact as it goes
         result.root.attrs["wall_time_s"] = time.perf_counter() - t0
+        result.root.attrs.update(files.model_attrs)
         write_artifact(path, "validate", spec, result.root, inputs)
     for png in validation_plots(path, result.root):
         progress(f"wrote {png}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -65,6 +66,19 @@ def test_survival_curve_counts_survivors_to_the_end() -> None:
     grid = np.array([0.0, 5.0, 10.0, 30.0])
     curve = survival_curve(np.array([4.0, 12.0, 0.0]), np.array([False, False, True]), grid, 30.0)
     np.testing.assert_array_equal(curve, [1.0, 2 / 3, 2 / 3, 1 / 3])
+
+
+def test_survival_curve_reaches_zero_when_every_trial_failed() -> None:
+    """The time grid of :func:`robustgait.validation.report.survival` ends at the longest
+    simulated time, here the latest failure: nobody is still going there."""
+    from robustgait.validation.report import survival
+    from robustgait.validation.runner import TrialRecord
+
+    recs = [TrialRecord("normal", s, 1.0, False, t, "tilt", 0.1, t, 0.0, 0.1)
+            for s, t in enumerate((0.4, 1.2, 2.5))]  # fmt: skip
+    grid, frac = survival(recs, terrain=False, terrain_length_m=30.0)
+    assert grid[-1] == 2.5 and frac[0] == 1.0 and frac[-1] == 0.0
+    assert np.all(np.diff(frac) <= 0)
 
 
 # ----------------------------------------------------------------------------- fair start
@@ -164,6 +178,80 @@ def test_kill_minus_9_then_resume_loses_and_repeats_nothing(pipeline) -> None:
     assert _records(folder / "records") == after
     with h5py.File(art) as h:
         assert json.loads(h.attrs["controllers_json"]) == ["normal", "h2"]
+
+
+@pytest.mark.parametrize("damage", [b"", b'{"controller": "h2", "seed"'])
+def test_a_damaged_record_is_moved_aside_and_its_trial_rerun(pipeline, damage: bytes) -> None:
+    """An emptied or truncated record: one warning line naming it, the same outcome again."""
+    args = [
+        "--out", str(pipeline), "--scenario", "random_force", "--trials", "2", "--workers", "1",
+        "--controller", "normal,h2", "--set", f"scenarios.random_force.duration_s={TINY_S}",
+        "--seed", "11",
+    ]  # fmt: skip
+    assert _cli(*args).exit_code == 0
+    folder = pipeline / "validate" / "srb-random_force-trials"
+    rec = folder / "records" / "h2-s12.json"
+    good = json.loads(rec.read_text())
+    rec.write_bytes(damage)
+    r = _cli(*args)
+    assert r.exit_code == 0, r.output
+    warnings = [ln for ln in r.output.splitlines() if "warning:" in ln]
+    assert len(warnings) == 1 and str(rec) in warnings[0] and "damaged" in warnings[0], r.output
+    aside = list((folder / "damaged").glob("h2-s12*.json"))
+    assert len(aside) == 1 and aside[0].read_bytes() == damage
+    again = json.loads(rec.read_text())
+    assert {k: v for k, v in again.items() if k != "wall_s"} == {
+        k: v for k, v in good.items() if k != "wall_s"
+    }
+    shutil.rmtree(folder)
+    folder.with_suffix(".h5").unlink()
+
+
+def test_the_record_store_sets_a_damaged_record_aside(tmp_path) -> None:
+    from robustgait.validation.runner import TrialRecord
+
+    lines: list[str] = []
+    store = RecordStore(tmp_path, {"magnitude": 1.0}, lines.append)
+    rec = TrialRecord("normal", 3, 1.0, True, 0.0, "", 1.0, 1.0, 0.0, 0.1)
+    assert store.append(rec)
+    (store.records_dir / "h2-s3.json").write_text('{"controller": "h2", "se')
+    (store.records_dir / "h2-s4.json").write_text('{"controller": "h2"}')  # fields missing
+    assert {k: r.outcome() for k, r in store.load().items()} == {("normal", 3): rec.outcome()}
+    assert len(lines) == 2 and all(ln.startswith("warning: damaged record") for ln in lines)
+    assert sorted(p.name for p in store.damaged_dir.iterdir()) == ["h2-s3.json", "h2-s4.json"]
+    (store.records_dir / "h2-s3.json").write_text("")  # damaged again: kept beside the first
+    store.load()
+    assert sorted(p.name for p in store.damaged_dir.iterdir())[:2] == ["h2-s3.1.json", "h2-s3.json"]
+
+
+def test_a_campaign_key_mismatch_names_the_fields_and_what_to_copy(tmp_path) -> None:
+    import json as _json
+
+    from robustgait.spec import canonical_json, load_spec
+    from robustgait.validation.records import CampaignMismatch
+
+    def about(*sets: str) -> dict:
+        return {"spec": _json.loads(canonical_json(load_spec(PAPER_SPEC, list(sets))))}
+
+    key = {"spec_sha256": "a", "magnitude": 55.0}
+    RecordStore(tmp_path, key, about=about())
+    with pytest.raises(CampaignMismatch) as exc:
+        RecordStore(tmp_path, {**key, "spec_sha256": "b"},
+                    about=about("scenarios.random_force.correlation_time_s=0.3"),
+                    inputs=("gait.h5", "synth.h5"))  # fmt: skip
+    msg = str(exc.value)
+    assert "spec (scenarios.random_force.correlation_time_s)" in msg, msg
+    assert "copy gait.h5, synth.h5 into it" in msg and "\n" not in msg
+    RecordStore(tmp_path, key, about=about())  # the same campaign resumes
+
+
+def test_a_damaged_campaign_manifest_is_one_line(tmp_path) -> None:
+    from robustgait.validation.records import CampaignMismatch
+
+    RecordStore(tmp_path, {"magnitude": 70.0})
+    (tmp_path / "campaign.json").write_text("{")
+    with pytest.raises(CampaignMismatch, match="campaign.json is damaged"):
+        RecordStore(tmp_path, {"magnitude": 70.0})
 
 
 # ----------------------------------------------------------------------------- executors
@@ -290,6 +378,11 @@ def test_a1_campaign_trials_run_without_per_tick_diagnostics(spec, monkeypatch) 
         (["--scenario", "payload_push"], "payload_kg = 4.54, which only the A1 has"),
         (["--scenario", "push", "--plant", "a1", "--sweep", "peak"], "use --plant srb"),
         (["--scenario", "flat", "--video", "x.mp4"], "use --plant a1"),
+        (["--scenario", "flat", "--plant", "a1", "--video-size", "640x480"], "add --video"),
+        (["--scenario", "flat", "--plant", "a1", "--video", "x.mp4", "--video-size", "big"],
+         "WIDTHxHEIGHT"),
+        (["--scenario", "flat", "--plant", "a1", "--video", "x.mp4", "--video-size", "641x480"],
+         "must be even"),
         (["--scenario", "random_force", "--plant", "xyz"], "--plant xyz"),
         (["--scenario", "random_force", "--trials", "2",
           "--set", "scenarios.random_force.seed=3"], "pass --seed 3"),
@@ -368,3 +461,31 @@ def test_raw_term_peak_is_the_stance_masked_term_before_the_limit() -> None:
     # k = 0: FR in stance, 100 N (beyond v_max_N = 1: raw, not limited); k = 1: FL, 7 N
     assert raw_term_peak_N(law, log) == 100.0
     assert raw_term_peak_N(law, log, law_on_s=1.0) == 7.0
+
+
+def test_a1_video_paths_are_printed(pipeline, tmp_path, monkeypatch) -> None:
+    import robustgait.sim.video as video
+
+    frames: list = []
+
+    class Sink:  # stands in for the mp4 writer (neither imageio nor ffmpeg on CI machines)
+        def __init__(self, path, kind, width, height) -> None:
+            self.path = path
+
+        def write(self, frame) -> None:
+            frames.append(frame.shape)
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(video, "_writer_kind", lambda: "ffmpeg")
+    monkeypatch.setattr(video, "_Sink", Sink)
+    r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "flat", "--controller",
+             "normal", "--video", str(tmp_path / "run.mp4"), "--video-size", "160x120",
+             "--set", "scenarios.flat.duration_s=0.2")  # fmt: skip
+    if r.exit_code == 2 and "EGL" in r.output:  # no offscreen rendering on this machine
+        pytest.skip(r.output.strip())
+    assert r.exit_code == 0, r.output
+    assert f"wrote {tmp_path / 'run-normal.mp4'}" in r.output
+    assert frames and frames[0] == (120, 160, 3)
+    (pipeline / "validate" / "a1-flat.h5").unlink()

@@ -225,7 +225,7 @@ def test_changing_a_synth_field_makes_only_synth_stale(tiny, spec):
     )
     assert stale_stages(changed, tiny) == ["synth"]
     faster = spec.model_copy(update={"gait": spec.gait.model_copy(update={"speed_mps": 0.3})})
-    assert stale_stages(faster, tiny) == ["gait", "linearize", "floquet", "synth"]
+    assert stale_stages(faster, tiny) == ["tune", "gait", "linearize", "floquet", "synth"]
     mine = spec.model_copy(update={"scenarios": {**spec.scenarios, "mine": Scenario(kind="none")}})
     assert stale_stages(mine, tiny) == []  # adding a scenario stales nothing
 
@@ -236,3 +236,113 @@ def test_adding_a_scenario_makes_nothing_stale(tmp_path, pipeline):
         _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     r = invoke("run", SPEC, "--out", str(tmp_path), "--set", "scenarios.mine.kind=none")
     assert r.exit_code == 0 and r.output.count("current") == 4, r.output
+
+
+@pytest.mark.parametrize(
+    ("command", "override", "field"),
+    [
+        (["synth"], "synth.W_v=nan", "synth.W_v"),
+        (["validate", "--scenario", "push"], "scenarios.push.peak_N=inf", "peak_N"),
+    ],
+)
+def test_non_finite_values_are_one_line(tmp_path, command, override, field):
+    r = invoke(command[0], SPEC, *command[1:], "--out", str(tmp_path), "--set", override)
+    _one_line_error(r, field, "finite number")
+    assert not list(tmp_path.iterdir())
+
+
+def test_run_rebuilds_every_damaged_stage_in_one_run(tmp_path, pipeline):
+    """floquet.h5 and synth.h5 truncated: one `run` rebuilds both (the floquet stage's
+    multipliers plot does not stop on the damaged synth.h5)."""
+    for s in ("gait", "linearize", "floquet", "synth"):
+        _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+    for s in ("floquet", "synth"):
+        data = (tmp_path / f"{s}.h5").read_bytes()
+        (tmp_path / f"{s}.h5").write_bytes(data[: len(data) // 3])
+    r = invoke("run", SPEC, "--out", str(tmp_path))
+    assert r.exit_code == 0, r.output
+    stages = ("gait", "linearize", "floquet", "synth")
+    rows = [ln.split() for ln in r.output.splitlines()]
+    status = {w[0]: w[1] for w in rows if len(w) == 4 and w[0] in stages and w[3] == "s"}
+    assert status == {"gait": "current", "linearize": "current", "floquet": "ran", "synth": "ran"}
+    assert invoke("run", SPEC, "--out", str(tmp_path)).output.count("current") == 4
+
+
+# --- progress and help text ----------------------------------------------------------------
+def _rec(controller: str, seed: int, survived: bool):
+    from robustgait.validation.runner import TrialRecord
+
+    return TrialRecord(controller, seed, 1.0, survived, 0.0, "", 0.0, 1.0, 0.0, 0.1)
+
+
+def test_a_campaign_without_a_terminal_prints_running_counts():
+    from robustgait.cli import PLAIN_EVERY_S, PLAIN_EVERY_TRIALS, _CampaignProgress
+
+    lines: list[str] = []
+    now = [0.0]
+    prog = _CampaignProgress(None, ("normal", "h2"), lines.append, clock=lambda: now[0])
+    records: dict = {}
+    prog("trials", None, records, 40)
+    assert lines == ["trials: 0/40 trials done"]
+    for seed in range(PLAIN_EVERY_TRIALS // 2):
+        for c in ("normal", "h2"):
+            records[(c, seed)] = _rec(c, seed, survived=c == "h2")
+            prog("trials", records[(c, seed)], records, 40)
+    assert lines[-1] == f"trials: {PLAIN_EVERY_TRIALS}/40 trials done; normal 0/5 h2 5/5"
+    assert len(lines) == 2
+    now[0] += PLAIN_EVERY_S  # a slow campaign: a line per minute even between N trials
+    records[("normal", 99)] = _rec("normal", 99, True)
+    prog("trials", records[("normal", 99)], records, 40)
+    assert len(lines) == 3 and lines[-1].startswith(f"trials: {PLAIN_EVERY_TRIALS + 1}/40")
+
+
+def test_the_progress_bar_shows_the_description_not_its_markup():
+    import io
+
+    from rich.console import Console
+
+    from robustgait.cli import _progress_bar
+
+    buf = io.StringIO()
+    console = Console(file=buf, force_terminal=True, markup=False, width=120)
+    with _progress_bar(console) as bar:
+        task = bar.add_task("x", total=4)
+        bar.update(task, completed=1, description="trials: normal 1/1 [a]")
+        bar.refresh()
+    text = buf.getvalue()
+    assert "trials: normal 1/1 [a]" in text and "[progress.description]" not in text
+    assert _progress_bar(Console(file=io.StringIO())).__enter__() is None  # no terminal
+
+
+def test_the_scenario_help_names_the_table():
+    r = invoke("validate", "--help")
+    assert "[scenarios.NAME]" in " ".join(r.output.split()), r.output
+
+
+def test_version():
+    from robustgait import __version__
+
+    r = invoke("--version")
+    assert r.exit_code == 0 and r.output.strip() == f"robustgait {__version__}"
+
+
+def test_scenarios_lists_kind_and_magnitude():
+    r = invoke("scenarios", SPEC)
+    assert r.exit_code == 0, r.output
+    rows = {ln.split()[0]: ln for ln in r.output.splitlines()}
+    assert {"flat", "push", "random_force", "terrain", "payload_push"} <= set(rows)
+    assert "push" in rows["push"] and "peak_N = 100" in rows["push"]
+    assert "random_force" in rows["random_force"] and "max_N =" in rows["random_force"]
+    assert "terrain_block_height_m = 0.05" in rows["terrain"]
+    assert "payload 4.54 kg" in rows["payload_push"]
+
+
+def test_inspect_prints_small_values_and_the_spec_on_request(tiny):
+    r = invoke("inspect", str(tiny / "gait.h5"))
+    assert r.exit_code == 0, r.output
+    assert "x: (3,) float64 = [0.0, 1.0, 2.0]" in r.output and "spec_json" not in r.output
+    r = invoke("inspect", str(tiny / "gait.h5"), "--spec")
+    line = [ln for ln in r.output.splitlines() if ln.startswith("spec_json = ")]
+    assert len(line) == 1 and json.loads(line[0].removeprefix("spec_json = "))["name"]
+    info = json.loads(invoke("inspect", str(tiny / "gait.h5"), "--json").output)
+    assert info["datasets"]["x"]["value"] == [0.0, 1.0, 2.0]
