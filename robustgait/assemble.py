@@ -179,7 +179,12 @@ def tune_norm(spec: GaitSpec) -> NormSettings:
         w_scale_N=tuple(t.w_scale_N),
         correlation=a,
         budgets=Budgets(
-            t.budget_velocity_mps, t.budget_tilt_rad, t.budget_yaw_rad, t.budget_reach_m
+            t.budget_velocity_mps,
+            t.budget_tilt_rad,
+            t.budget_yaw_rad,
+            t.budget_reach_m,
+            t.budget_force_xy_N,
+            t.budget_force_z_N,
         ),
         hips_xy=np.asarray(spec.robot.hip_offsets_m, dtype=float)[:, 0:2],
     )

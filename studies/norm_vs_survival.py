@@ -78,6 +78,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=7000)
     ap.add_argument("--out", type=Path, default=ROOT / "artifacts" / "norm_vs_survival")
     ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--collect-only", action="store_true", help="read the artifacts, run nothing")
     a = ap.parse_args()
     rows = {}
     for name, over in DESIGNS.items():
@@ -85,15 +86,17 @@ def main() -> None:
             continue
         out = a.out / name
         s = sets(over)
-        run(["tune", str(SPEC), "--out", str(out), *s])
-        run(["gait", str(SPEC), "--out", str(out), *s])
+        if not a.collect_only:
+            run(["tune", str(SPEC), "--out", str(out), *s])
+            run(["gait", str(SPEC), "--out", str(out), *s])
         with h5py.File(out / "tune.h5") as h:
             i = int(h.attrs["chosen_index"])
             ev = {k: float(h[f"evaluations/{k}"][i]) for k in ("h2", "velocity_sq", "attitude_sq",
                   "reach_sq", "speed_mps", "margin_N", "rho")}  # fmt: skip
         common = ["--controller", "normal", "--seed", str(a.seed)]
         force = ["--set", f"scenarios.random_force.max_N={a.a1_force:g}"]
-        for plant, n, extra in (("a1", a.a1_trials, force), ("srb", a.srb_trials, [])):
+        todo = [] if a.collect_only else [("a1", a.a1_trials, force), ("srb", a.srb_trials, [])]
+        for plant, n, extra in todo:
             run(["validate", str(SPEC), "--out", str(out), "--plant", plant,
                  "--scenario", "random_force", "--trials", str(n),
                  *common, *s, *extra])  # fmt: skip
@@ -102,6 +105,8 @@ def main() -> None:
         rows[name] = {**ev, "a1": a1.tolist(), "srb": srb.tolist()}
         print(f"{name:18s} H2 {ev['h2']:.3f}  a1 {a1.sum()}/{a1.size}  srb {srb.sum()}/{srb.size}",
               flush=True)  # fmt: skip
+    if a.only and not a.collect_only:
+        return
     names = list(rows)
     h2 = np.array([rows[n]["h2"] for n in names])
     result = {"designs": rows, "seed": a.seed, "a1_force_N": a.a1_force}

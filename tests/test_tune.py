@@ -205,3 +205,15 @@ def test_periodic_gain_never_does_worse_than_the_normal_mpc(spec, loop, orbit, e
     r = periodic_h2_gain(A, exact_lin.B, E * 50.0, C, Li, 0.01, 0.98, maxiter=30)
     assert r.h2.certified and r.h2.rho < 1
     assert np.sqrt(r.h2.norm_sq) <= r.h2_open + 1e-12
+
+
+def test_synth_records_the_survival_norms_and_the_best_correction(pipeline: Path) -> None:
+    with h5py.File(pipeline / "synth.h5") as h:
+        open_ = h.attrs["survival_h2_normal"]
+        best = h["periodic_bound"].attrs
+        assert best["certified"] and best["rho"] < 1
+        assert best["survival_h2"] <= open_ + 1e-12  # K = 0 is a candidate
+        for norm in ("h2", "hinf"):
+            assert np.isfinite(h[norm].attrs["survival_h2"])
+    with h5py.File(pipeline / "tune.h5") as h:  # the same norm as the tune stage's
+        assert open_ == pytest.approx(h.attrs["chosen_h2"], rel=1e-9)

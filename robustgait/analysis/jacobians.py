@@ -73,6 +73,22 @@ def step_jacobians(
     return A, B, E
 
 
+def input_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
+    """D_u (M, 12, n): d u_k / d z_k of the MPC's first input pi(k, z) along the orbit, by
+    complex steps through the KKT system at the orbit's active set (as :func:`step_jacobians`)."""
+
+    def first_input(k: int, qp: QPResult):
+        def u(zc: np.ndarray) -> np.ndarray:
+            data = loop.mpc.build(k, zc[:NX], zc[NX:].reshape(2, 2))
+            return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
+
+        return u
+
+    return np.stack(
+        [complex_step_jacobian(first_input(k, qps[k]), Z[k]) for k in range(loop.M)]
+    )
+
+
 def foothold_lift(loop: TemplateLoop, x0: np.ndarray) -> np.ndarray:
     """d z_0 / d x_0 (16 x 12) when the footholds at k = 0 are chosen from x_0 (touchdown)."""
 

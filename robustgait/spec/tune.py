@@ -76,6 +76,17 @@ class Tune(_Frozen):
         description="rms horizontal foothold-to-hip distance allowed: a third of the 0.3 m of "
         "horizontal reach a 0.40 m leg has at the 0.27 m hip height",
     )
+    budget_force_xy_N: float = Field(
+        45.0,
+        gt=0,
+        description="rms horizontal force deviation of the MPC allowed per stance leg and axis "
+        "(1.5x the 30 N an inscribed pyramid of mu 0.7 offers at the nominal 61 N per leg); "
+        "calibrated on eight measured designs (docs/design.md §7): the 3-sigma value, 10 N, "
+        "ranks the paper's design first, and without force rows the norm rewards cheap control",
+    )
+    budget_force_z_N: float = Field(
+        45.0, gt=0, description="rms normal force deviation allowed per stance leg (N)"
+    )
     objective: Literal["h2"] = Field("h2", description="the norm minimized")
 
     @model_validator(mode="after")

@@ -11,7 +11,7 @@ import numpy as np
 
 from robustgait.analysis.certify.periodic import periodic_product, spectral_radius
 from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
-from robustgait.analysis.jacobians import exact_linearization
+from robustgait.analysis.jacobians import exact_linearization, input_jacobians
 from robustgait.analysis.orbit import OrbitError, OrbitSettings, find_orbit
 from robustgait.analysis.tune.design import Design
 from robustgait.analysis.tune.output import Budgets, channel_shares, survival_output
@@ -127,9 +127,10 @@ def evaluate(
     e.speed_mps = float(velocity[0])
     e.speed_error = float(np.linalg.norm(velocity - [v_cmd, 0.0]) / max(v_cmd, MIN_REFERENCE_SPEED))
     e.margin_N = float(orb.constraint_margin_N)
-    lin = exact_linearization(loop, orb.Z, [s.qp for s in orb.solutions])
+    qps = [s.qp for s in orb.solutions]
+    lin = exact_linearization(loop, orb.Z, qps)
     legs = [loop.sched.stance_legs(k) for k in range(M)]
-    Cz = survival_output(orb.Z, legs, norm.hips_xy, norm.budgets)
+    Cz = survival_output(orb.Z, legs, norm.hips_xy, norm.budgets, input_jacobians(loop, orb.Z, qps))
     try:
         A, _B, E, C, _S, _defect = law_coordinates(loop.mpc.reanchored, lin.A_cl, lin.B, lin.E, Cz)
     except ValueError as exc:
