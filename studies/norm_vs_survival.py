@@ -46,7 +46,13 @@ DESIGNS: dict[str, list[str]] = {
     "tuned_24": [q(1.09e6, 6e4, 5.19e5, 119), "gait.raibert_gain_s=0.034", *TUNED],
     "tuned_mid": [q(4.21e6, 3.99e5, 1.64e6, 116), "gait.raibert_gain_s=0.033", *TUNED],
     "tuned_64": [q(3.33e6, 5.16e5, 2.81e6, 217), "gait.raibert_gain_s=0.0", *TUNED],
+    # chosen by the tune stage once the output had its force rows (measured after the fit)
+    "tuned": [q(4.18e5, 3.43e4, 1.92e5, 395), "gait.raibert_gain_s=0.0745", *TUNED],
 }
+#: Designs measured before the output had force rows (the fit of the force budgets); the
+#: others are out of sample.
+FIT = ("paper", "paper_qv1e5", "paper_qv1e3", "paper_qatt1e6", "reanchored_qv1e5", "tuned_24",
+       "tuned_mid", "tuned_64")  # fmt: skip
 
 
 def run(args: list[str]) -> None:
@@ -86,13 +92,13 @@ def main() -> None:
             continue
         out = a.out / name
         s = sets(over)
+        run(["tune", str(SPEC), "--out", str(out), *s])  # the norm, always recomputed
         if not a.collect_only:
-            run(["tune", str(SPEC), "--out", str(out), *s])
             run(["gait", str(SPEC), "--out", str(out), *s])
         with h5py.File(out / "tune.h5") as h:
             i = int(h.attrs["chosen_index"])
             ev = {k: float(h[f"evaluations/{k}"][i]) for k in ("h2", "velocity_sq", "attitude_sq",
-                  "reach_sq", "speed_mps", "margin_N", "rho")}  # fmt: skip
+                  "reach_sq", "force_sq", "speed_mps", "margin_N", "rho")}  # fmt: skip
         common = ["--controller", "normal", "--seed", str(a.seed)]
         force = ["--set", f"scenarios.random_force.max_N={a.a1_force:g}"]
         todo = [] if a.collect_only else [("a1", a.a1_trials, force), ("srb", a.srb_trials, [])]

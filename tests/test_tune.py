@@ -21,19 +21,45 @@ from robustgait.model.invariance import generators
 from robustgait.spec import load_spec
 from tests.conftest import PAPER_SPEC, ROOT, TUNED_SPEC
 
-UNIT = Budgets(1.0, 1.0, 1.0, 1.0)
+UNIT = Budgets(1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+TUNE = Budgets(0.5, 0.2, 0.5, 0.1, 45.0, 45.0)
 
 
 def _system(spec, loop, orbit, exact_lin, budgets):
+    from robustgait.analysis.jacobians import input_jacobians
+
     legs = [loop.sched.stance_legs(k) for k in range(loop.M)]
     hips = np.asarray(spec.robot.hip_offsets_m)[:, :2]
-    C = survival_output(orbit.Z, legs, hips, budgets)
+    D_u = input_jacobians(loop, orbit.Z, [s.qp for s in orbit.solutions])
+    C = survival_output(orbit.Z, legs, hips, budgets, D_u)
     return exact_lin.A_cl, exact_lin.E, C
 
 
+def test_input_jacobian_matches_central_differences(loop, orbit) -> None:
+    from robustgait.analysis.jacobians import input_jacobians
+
+    D = input_jacobians(loop, orbit.Z, [s.qp for s in orbit.solutions])
+    k, h = 17, 1e-6
+    z = orbit.Z[k]
+    cols = []
+    for j in range(z.size):
+        e = np.zeros(z.size)
+        e[j] = h
+        up = loop.mpc.solve(k, (z + e)[:12], (z + e)[12:].reshape(2, 2)).u0
+        um = loop.mpc.solve(k, (z - e)[:12], (z - e)[12:].reshape(2, 2)).u0
+        cols.append((up - um) / (2 * h))
+    assert np.abs(D[k] - np.stack(cols, axis=1)).max() < 1e-5 * np.abs(D[k]).max()
+
+
 def test_survival_output_is_translation_invariant(spec, loop, orbit, exact_lin) -> None:
+    """Every row but the force rows; the absolute MPC's forces do answer a translation (its
+    position error), which is why only a re-anchored loop reduces (model/invariance.py)."""
+    from robustgait.analysis.tune.output import FORCE_ROW
+
     _A, _E, C = _system(spec, loop, orbit, exact_lin, UNIT)
-    assert np.abs(C @ generators(C.shape[2])).max() < 1e-15
+    T = generators(C.shape[2])
+    assert np.abs(C[:, :FORCE_ROW] @ T).max() < 1e-15
+    assert np.abs(C[:, FORCE_ROW:] @ T).max() > 1.0  # Q on x, y: about 300 N per metre
 
 
 def test_periodic_h2_matches_brute_force_covariance_iteration(spec, loop, orbit, exact_lin) -> None:
@@ -183,26 +209,31 @@ def test_the_shipped_gait_tunes_and_every_later_stage_uses_the_choice(tmp_path) 
 
 def test_periodic_gain_gradient_matches_central_differences(spec, loop, orbit, exact_lin) -> None:
     from robustgait.analysis.periodic_gain import cost_and_gradient
+    from robustgait.analysis.tune.output import force_selection
 
-    A, E, C = _system(spec, loop, orbit, exact_lin, Budgets(0.5, 0.2, 0.5, 0.1))
+    A, E, C = _system(spec, loop, orbit, exact_lin, TUNE)
     B, n = exact_lin.B, A.shape[1]
     Li = np.stack([np.eye(n)] * A.shape[0])
+    Dsel = force_selection([loop.sched.stance_legs(k) for k in range(loop.M)], TUNE)
     rng = np.random.default_rng(3)
-    K, D = rng.standard_normal((12, n)) * 5.0, rng.standard_normal((12, n))
-    J, g = cost_and_gradient(K, A, B, E * 50.0, C, Li, 0.05, 0.98)
+    K, dK = rng.standard_normal((12, n)) * 5.0, rng.standard_normal((12, n))
+    args = (A, B, E * 50.0, C, Dsel, Li, 0.98)
+    J, g = cost_and_gradient(K, *args)
     h = 1e-4
-    Jp, _ = cost_and_gradient(K + h * D, A, B, E * 50.0, C, Li, 0.05, 0.98)
-    Jm, _ = cost_and_gradient(K - h * D, A, B, E * 50.0, C, Li, 0.05, 0.98)
-    assert np.sum(g * D) == pytest.approx((Jp - Jm) / (2 * h), rel=1e-6)
+    Jp, _ = cost_and_gradient(K + h * dK, *args)
+    Jm, _ = cost_and_gradient(K - h * dK, *args)
+    assert np.sum(g * dK) == pytest.approx((Jp - Jm) / (2 * h), rel=1e-6)
 
 
 def test_periodic_gain_never_does_worse_than_the_normal_mpc(spec, loop, orbit, exact_lin) -> None:
     from robustgait.analysis.periodic_gain import periodic_h2_gain
+    from robustgait.analysis.tune.output import force_selection
 
-    A, E, C = _system(spec, loop, orbit, exact_lin, Budgets(0.5, 0.2, 0.5, 0.1))
+    A, E, C = _system(spec, loop, orbit, exact_lin, TUNE)
     n = A.shape[1]
     Li = np.stack([np.eye(n)] * A.shape[0])
-    r = periodic_h2_gain(A, exact_lin.B, E * 50.0, C, Li, 0.01, 0.98, maxiter=30)
+    Dsel = force_selection([loop.sched.stance_legs(k) for k in range(loop.M)], TUNE)
+    r = periodic_h2_gain(A, exact_lin.B, E * 50.0, C, Dsel, Li, 0.98, maxiter=30)
     assert r.h2.certified and r.h2.rho < 1
     assert np.sqrt(r.h2.norm_sq) <= r.h2_open + 1e-12
 

@@ -2,7 +2,7 @@
 norm (:mod:`robustgait.analysis.certify.periodic_h2`) of
 
 .. math:: z_{k+1} = (A_k + B_k K \\Lambda^{-1}_k) z_k + G_k w_k, \\qquad
-          y_k = [C_k; W_v K \\Lambda^{-1}_k] z_k ,
+          y_k = (C_k + D_k K \\Lambda^{-1}_k) z_k ,
 
 the robust law of eq. (22) (``v = K Lambda_inv_k dz``, one K in the Floquet coordinates of
 Theorem 2) on the exact linearization (9), with the disturbance optionally shaped by a
@@ -29,23 +29,21 @@ from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, sha
 @dataclass(frozen=True)
 class PeriodicGain:
     K: np.ndarray  # (nu, m)
-    h2: PeriodicH2  # of the closed loop, output [C; W_v K Lambda_inv]
+    h2: PeriodicH2  # of the closed loop, output (C + D K Lambda_inv)
     h2_open: float  # sqrt(norm_sq) of the normal MPC (K = 0)
     iterations: int
     message: str
 
 
-def _closed(A, B, G, C, Li, K, W_v, a):
+def _closed(A, B, G, C, D, Li, K, a):
     F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
-    Cz = np.concatenate([C, W_v * np.einsum("ij,kjl->kil", K, Li)], axis=1)
+    Cz = C + np.einsum("kij,jl,klm->kim", D, K, Li)
     return shaped(F, G, Cz, a)
 
 
-def cost_and_gradient(
-    K: np.ndarray, A, B, G, C, Li, W_v: float, a: float
-) -> tuple[float, np.ndarray]:
+def cost_and_gradient(K: np.ndarray, A, B, G, C, D, Li, a: float) -> tuple[float, np.ndarray]:
     """J(K) = (1/M) sum_k tr(y-covariance) and dJ/dK by the adjoint recursion."""
-    Fa, Ga, Ca = _closed(A, B, G, C, Li, K, W_v, a)
+    Fa, Ga, Ca = _closed(A, B, G, C, D, Li, K, a)
     M, n = A.shape[0], A.shape[1]
     Phi = periodic_product(Fa)
     if not spectral_radius(Phi) < 1:
@@ -69,7 +67,7 @@ def cost_and_gradient(
     for k in range(M):
         dF = 2.0 * (Q[k + 1] @ Fa[k] @ P[k])[:n, :n]
         grad += B[k].T @ dF @ Li[k].T
-        grad += (2.0 / M) * W_v**2 * K @ Li[k] @ P[k][:n, :n] @ Li[k].T
+        grad += (2.0 / M) * D[k].T @ (Ca[k] @ P[k])[:, :n] @ Li[k].T
     return J, grad
 
 
@@ -78,24 +76,24 @@ def periodic_h2_gain(
     B: np.ndarray,
     G: np.ndarray,
     C: np.ndarray,
+    D: np.ndarray,
     Lambda_inv: np.ndarray,
-    W_v: float,
     a: float,
     maxiter: int = 300,
 ) -> PeriodicGain:
     """The gain of least periodic H2 norm (module docstring); A (M,n,n), B (M,n,nu),
-    G (M,n,nw) = E diag(w_scale), C (M,nz,n), Lambda_inv (>= M, m, n)."""
+    G (M,n,nw) = E diag(w_scale), C (M,nz,n), D (M,nz,nu), Lambda_inv (>= M, m, n)."""
     M = A.shape[0]
     Li = np.asarray(Lambda_inv)[:M]
     nu, m = B.shape[2], Li.shape[1]
 
     def fun(theta: np.ndarray) -> tuple[float, np.ndarray]:
-        J, g = cost_and_gradient(theta.reshape(nu, m), A, B, G, C, Li, W_v, a)
+        J, g = cost_and_gradient(theta.reshape(nu, m), A, B, G, C, D, Li, a)
         return J, g.ravel()
 
     res = minimize(fun, np.zeros(nu * m), jac=True, method="L-BFGS-B",
                    options={"maxiter": maxiter})  # fmt: skip
     K = res.x.reshape(nu, m)
-    h2 = periodic_h2(*_closed(A, B, G, C, Li, K, W_v, a))
-    open_ = periodic_h2(*_closed(A, B, G, C, Li, np.zeros_like(K), W_v, a))
+    h2 = periodic_h2(*_closed(A, B, G, C, D, Li, K, a))
+    open_ = periodic_h2(*_closed(A, B, G, C, D, Li, np.zeros_like(K), a))
     return PeriodicGain(K, h2, float(np.sqrt(open_.norm_sq)), int(res.nit), str(res.message))

@@ -163,12 +163,6 @@ class Synth(_Frozen):
         "tilt; all zero (with W_v = 0) reproduces the paper's z = r",
     )
     w_scale_N: Vec3 = Field(default=[50.0, 50.0, 50.0], description="disturbance scaling (N)")
-    periodic_v_budget_N: float = Field(
-        20.0,
-        gt=0,
-        description="the rms v at which synth.h5's periodic_bound prices v as much as one "
-        "budget of the survival output (the robust term's size limit, validate.v_max_N)",
-    )
     output: Literal["paper", "survival"] = Field(
         "paper",
         description="paper: z = r (plus the W_x rows), eq. (9)'s C; survival: the tune stage's "

@@ -31,14 +31,17 @@ import numpy as np
 
 from robustgait.analysis.certify import certify, closed_loop_multipliers
 from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
+from robustgait.analysis.jacobians import input_jacobians
 from robustgait.analysis.lmi import SynthesisResult, synthesize
 from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
 from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.analysis.tune import survival_output
+from robustgait.analysis.tune.output import force_selection
 from robustgait.artifacts import Artifact, Group
-from robustgait.assemble import trot_schedule, tune_norm
+from robustgait.assemble import template_loop, tune_norm
 from robustgait.errors import UserError
 from robustgait.model import invariance
+from robustgait.model.srb import NX
 from robustgait.spec import GaitSpec
 
 NAME = "synth"
@@ -79,17 +82,22 @@ def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, prog
     )
 
 
-def survival_law_output(spec: GaitSpec, gait: Artifact, S: np.ndarray) -> np.ndarray:
-    """C_k (M, 9, n_law) of the tune stage's survival output (velocity, attitude,
-    foothold-to-hip reach, each in its ``[tune]`` budget) in the law's coordinates."""
+def survival_law_output(
+    spec: GaitSpec, gait: Artifact, S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """C_k (M, 15, n_law) of the tune stage's survival output (velocity, attitude,
+    foothold-to-hip reach and the MPC's stance forces, each in its ``[tune]`` budget) in the
+    law's coordinates, and D_k (M, 15, 12): how the robust term v adds to the force rows."""
     Z = gait["z_aug"]
-    sched = trot_schedule(spec)
-    legs = [sched.stance_legs(k) for k in range(sched.M)]
+    loop = template_loop(spec)
+    qps = [loop.mpc.solve(k, Z[k, :NX], Z[k, NX:].reshape(2, 2)).qp for k in range(loop.M)]
+    legs = [loop.sched.stance_legs(k) for k in range(loop.M)]
     hips = np.asarray(spec.robot.hip_offsets_m, dtype=float)[:, 0:2]
-    C = survival_output(Z, legs, hips, tune_norm(spec).budgets)
+    budgets = tune_norm(spec).budgets
+    C = survival_output(Z, legs, hips, budgets, input_jacobians(loop, Z, qps))
     if S.shape[0] < S.shape[1]:
         C = C @ invariance.lift(S.shape[1])
-    return C
+    return C, force_selection(legs, budgets)
 
 
 def survival_bar(C: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
@@ -100,11 +108,11 @@ def survival_bar(C: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
 
 
 def survival_norms(
-    spec: GaitSpec, A, B, E, C, Lambda_inv, gains: dict[str, np.ndarray]
+    spec: GaitSpec, A, B, E, C, D, Lambda_inv, gains: dict[str, np.ndarray]
 ) -> tuple[dict[str, float], PeriodicGain]:
-    """The tune stage's certified periodic H2 norm (w -> survival output) of the normal MPC
-    and of each gain as applied, and the least norm any correction K Lambda_inv reaches when
-    v is priced at 1 / ``synth.periodic_v_budget_N`` (:mod:`robustgait.analysis.periodic_gain`)."""
+    """The tune stage's certified periodic H2 norm (w -> survival output, whose force rows
+    carry the MPC's forces plus v) of the normal MPC and of each gain as applied, and the
+    least norm any correction K Lambda_inv reaches (:mod:`robustgait.analysis.periodic_gain`)."""
     norm = tune_norm(spec)
     G = E * np.asarray(norm.w_scale_N)[None, None, :]
     M = A.shape[0]
@@ -112,9 +120,9 @@ def survival_norms(
     out = {"normal": float(np.sqrt(periodic_h2(*shaped(A, G, C, norm.correlation)).norm_sq))}
     for name, K in gains.items():
         F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
-        out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, C, norm.correlation)).norm_sq))
-    W = 1.0 / spec.synth.periodic_v_budget_N
-    return out, periodic_h2_gain(A, B, G, C, Li, W, norm.correlation)
+        Cz = C + np.einsum("kij,jl,klm->kim", D, K, Li)
+        out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, Cz, norm.correlation)).norm_sq))
+    return out, periodic_h2_gain(A, B, G, C, D, Li, norm.correlation)
 
 
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
@@ -130,7 +138,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
-    C_surv = survival_law_output(spec, upstream["gait"], S)
+    C_surv, D_surv = survival_law_output(spec, upstream["gait"], S)
     if spec.synth.output == "survival":
         C_bar = survival_bar(C_surv, fl["Lambda"])
     C_perf = performance_output(C_bar, fl["Lambda"], S, spec.synth.W_x)
@@ -211,7 +219,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         )
         root.groups[norm] = g
     gains = {n: root.groups[n].data["K"] for n in NORMS}
-    surv, best = survival_norms(spec, A_law, B_law, E_law, C_surv, Lambda_inv, gains)
+    surv, best = survival_norms(spec, A_law, B_law, E_law, C_surv, D_surv, Lambda_inv, gains)
     for n in NORMS:
         root.groups[n].attrs["survival_h2"] = surv[n]
     root.attrs["survival_h2_normal"] = surv["normal"]
@@ -219,18 +227,18 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         data={"K": best.K},
         attrs={
             "survival_h2": float(np.sqrt(best.h2.norm_sq)),
-            "v_budget_N": spec.synth.periodic_v_budget_N,
             "rho": best.h2.rho,
             "certified": best.h2.certified,
             "iterations": best.iterations,
-            "meaning": "the least periodic H2 norm (w -> [survival output; v / v_budget_N]) "
-            "of any correction v = K Lambda_inv_k dz on this MPC; survival_h2 is that norm",
+            "meaning": "the least periodic H2 norm (w -> survival output, its force rows "
+            "carrying the MPC's forces plus v) of any correction v = K Lambda_inv_k dz on this "
+            "MPC, without the size limit; survival_h2 is that norm",
         },
     )
     progress(
-        "survival H2 (tune's norm) of the applied loop: normal "
+        "survival H2 (the tune norm) of the applied loop: "
         + ", ".join(f"{k} {v:.4f}" for k, v in surv.items() if k != "normal")
-        + f" against normal {surv['normal']:.4f}; the best correction within "
-        f"{spec.synth.periodic_v_budget_N:g} N reaches {np.sqrt(best.h2.norm_sq):.4f}"
+        + f" against normal {surv['normal']:.4f}; the best correction reaches "
+        f"{np.sqrt(best.h2.norm_sq):.4f}"
     )
     return root

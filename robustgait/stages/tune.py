@@ -122,7 +122,7 @@ def _table(evals: list[Evaluation]) -> Group:
         g.data[n] = np.array([getattr(e.design, n) for e in evals], dtype=float)
     g.data["feasible"] = np.array([e.feasible for e in evals], dtype=bool)
     g.data["certified"] = np.array([e.certified for e in evals], dtype=bool)
-    for ch in ("velocity", "attitude", "reach"):
+    for ch in ("velocity", "attitude", "reach", "force"):
         g.data[f"{ch}_sq"] = np.array([e.channels_sq.get(ch, np.nan) for e in evals])
     g.data["reanchored"] = np.array(
         [e.design.position_reference == "reanchored" for e in evals], dtype=bool
