@@ -34,7 +34,7 @@ from robustgait.files import write_atomic
 from robustgait.spec import GaitSpec, canonical_json, spec_sha256
 
 SCHEMA_VERSIONS: dict[str, int] = {
-    "tune": 1,
+    "tune": 2,  # 2: force rows (force_sq)
     "gait": 3,  # 2: drift_m (relative periodic orbit); 3: tune.h5 upstream
     "linearize": 1,
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)

@@ -43,16 +43,16 @@ def tune_plot(folder: Path) -> Path:
     ax[0].set_yscale("log")
     ax[0].legend(fontsize=7)
     ax[0].grid(alpha=0.3)
-    v, reach, att = (np.sqrt(ev[f"{c}_sq"]) for c in ("velocity", "reach", "attitude"))
+    v, force, reach = (np.sqrt(ev[f"{c}_sq"]) for c in ("velocity", "force", "reach"))
     ok = finite & np.isfinite(v)
-    sc = ax[1].scatter(v[ok & feas], reach[ok & feas], c=att[ok & feas], cmap="viridis", s=18)
-    ax[1].scatter(v[ok & ~feas], reach[ok & ~feas], facecolors="none", edgecolors="grey", s=18,
+    sc = ax[1].scatter(v[ok & feas], force[ok & feas], c=reach[ok & feas], cmap="viridis", s=18)
+    ax[1].scatter(v[ok & ~feas], force[ok & ~feas], facecolors="none", edgecolors="grey", s=18,
                   label="infeasible")  # fmt: skip
-    ax[1].plot(v[chosen], reach[chosen], "k*", ms=14, label="chosen")
+    ax[1].plot(v[chosen], force[chosen], "k*", ms=14, label="chosen")
     if sc.get_array() is not None and sc.get_array().size:
-        fig.colorbar(sc, ax=ax[1], label="rms attitude (budget units)")
+        fig.colorbar(sc, ax=ax[1], label="rms foothold-to-hip reach (budget units)")
     ax[1].set_xlabel("rms horizontal velocity error (budget units)")
-    ax[1].set_ylabel("rms foothold-to-hip distance (budget units)")
+    ax[1].set_ylabel("rms stance-force deviation of the MPC (budget units)")
     ax[1].legend(fontsize=7)
     ax[1].grid(alpha=0.3)
     d = json.loads(art.attrs["chosen_json"])
