@@ -8,6 +8,7 @@
 4. `bench_a1.py`: the full-order loop on flat ground with campaign logging, per component, as
    ratios to a bare mj_step and to plain daqp calls in the same run.
 5. `bench_campaign.py`: campaign throughput and the estimated wall time of Fig. 6.
+6. `bench_tune.py`: one tune evaluation, compiled SRB step against the numpy RK4.
 
 The machine is shared and noisy: read medians and ratios from one run.
 """
@@ -89,6 +90,6 @@ if __name__ == "__main__":
     )
     bench_mpc()
     bench_pipeline()
-    for script in ("bench_wbc.py", "bench_a1.py", "bench_campaign.py"):
+    for script in ("bench_tune.py", "bench_wbc.py", "bench_a1.py", "bench_campaign.py"):
         print()
         subprocess.run([sys.executable, str(ROOT / "bench" / script)], check=False)
