@@ -25,7 +25,7 @@ import numpy as np
 from robustgait.files import write_text_atomic
 from robustgait.model.a1_names import JOINT_NAMES, LEGS, ModelNameError
 from robustgait.sim.a1.checks import ModelCheckError, check_floor
-from robustgait.sim.a1.scene import _one_line, check_scene
+from robustgait.sim.a1.scene import _one_line, check_scene, read_mjcf
 
 __all__ = ["TORQUE_LIMIT_NM", "convert_mjcf"]
 
@@ -119,14 +119,7 @@ def convert_mjcf(src: str | Path, dst: str | Path) -> list[str]:
     :class:`ModelCheckError` (one line) for what it cannot fix.
     """
     src, dst = Path(src), Path(dst)
-    if not src.is_file():
-        raise ModelNameError(f"{src}: no such MJCF file; pass the path of an A1 .xml")
-    try:
-        mspec = mujoco.MjSpec.from_file(str(src))
-    except ValueError as exc:
-        raise ModelNameError(
-            f"{src}: not a loadable MJCF ({_one_line(exc, 'parse error')})"
-        ) from None
+    mspec = read_mjcf(src, str(src))
     for attr in ("meshdir", "texturedir"):
         folder = getattr(mspec, attr) or ""
         setattr(mspec, attr, str((src.parent / folder).resolve()))

@@ -59,14 +59,7 @@ def load_scene(
     if model_path is None:
         return load_model(terrain=terrain, payload=payload)
     path = Path(model_path)
-    if not path.is_file():
-        raise ModelNameError(f"--model {path}: no such MJCF file; pass the path of an A1 .xml")
-    try:
-        mspec = mujoco.MjSpec.from_file(str(path))
-    except ValueError as exc:
-        raise ModelNameError(
-            f"--model {path}: not a loadable MJCF ({_one_line(exc, 'parse error')})"
-        ) from None
+    mspec = read_mjcf(path, f"--model {path}")
     if mspec.body("trunk") is None:
         raise ModelNameError(
             f"{path} has no body named 'trunk'; rename it in the MJCF or use a model with the "
@@ -107,3 +100,16 @@ def load_scene(
         ) from None
     check_scene(model, str(path))
     return model
+
+
+def read_mjcf(path: Path, label: str) -> mujoco.MjSpec:
+    """The MjSpec of an MJCF file; :class:`ModelNameError` (one line, ``label`` first, the
+    parser's line number kept) for a missing or unparsable file."""
+    if not Path(path).is_file():
+        raise ModelNameError(f"{label}: no such MJCF file; pass the path of an A1 .xml")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        raise ModelNameError(
+            f"{label}: not a loadable MJCF ({_one_line(exc, 'parse error')})"
+        ) from None
