@@ -148,7 +148,13 @@ def evaluation_context(spec: GaitSpec) -> str:
     data = spec.model_dump(mode="json", by_alias=True)
     tune = {k: v for k, v in data["tune"].items() if k not in _SEARCH_ONLY}
     keep = {k: data[k] for k in ("robot", "gait", "mpc", "plant", "orbit")}
-    return json.dumps({**keep, "tune": tune}, sort_keys=True, separators=(",", ":"))
+    ctx = {**keep, "tune": tune, "evaluation_version": EVALUATION_VERSION}
+    return json.dumps(ctx, sort_keys=True, separators=(",", ":"))
+
+
+#: Bumped whenever :func:`robustgait.analysis.tune.evaluate` computes something else for the
+#: same inputs, so that no cached evaluation of older code is reused.
+EVALUATION_VERSION = 2  # 2: the force rows
 
 
 #: ``[tune]`` fields that steer the search but do not change what an evaluation computes.
