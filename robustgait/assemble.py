@@ -101,9 +101,12 @@ def convex_mpc(spec: GaitSpec, backend: Backend | None = None) -> ConvexMPC:
     return ConvexMPC(srb_params(spec), trot_schedule(spec), mpc_settings(spec), backend)
 
 
-def template_loop(spec: GaitSpec, backend: Backend | None = None) -> TemplateLoop:
-    """The nonlinear template in closed loop with the MPC (``[plant]`` substeps)."""
-    return TemplateLoop(convex_mpc(spec, backend), spec.plant.rk4_substeps)
+def template_loop(
+    spec: GaitSpec, backend: Backend | None = None, compiled: bool = False
+) -> TemplateLoop:
+    """The nonlinear template in closed loop with the MPC (``[plant]`` substeps); ``compiled``
+    integrates with the SRB kernel (the tune stage's evaluations)."""
+    return TemplateLoop(convex_mpc(spec, backend), spec.plant.rk4_substeps, compiled)
 
 
 def orbit_settings(spec: GaitSpec) -> OrbitSettings:

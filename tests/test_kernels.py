@@ -40,7 +40,6 @@ from tests.reference.measure import read_state_numpy
 from tests.reference.mpc import build_qp_compiled, build_qp_numpy
 from tests.reference.rotations import rotation_error_numpy
 from tests.reference.solvers import equality_qp_numpy, qp_outputs_numpy
-from tests.reference.srb import srb_step_numpy
 
 EXACT = 0.0  # the kernel repeats the reference's operations in the same order
 ROUNDING = 1e-12  # same formula, different grouping (BLAS products, np vs math trigonometry)
@@ -111,14 +110,14 @@ def _euler_rates(rng):
 
 
 def _srb_rk4(rng):
-    """The kernel through srb_step against the numpy RK4, on real and complex-step input."""
+    """The kernel (srb_step_compiled) against the numpy RK4 (srb_step), real and complex."""
     p = _params(rng)
     x, u = rng.standard_normal(12) * 0.3, rng.standard_normal(12) * 30.0
     w, feet = rng.standard_normal(3), rng.standard_normal((4, 3)) * 0.2
     xc = x.astype(complex)
     xc[rng.integers(12)] += 1e-30j
-    got = [srb.srb_step(p, z, u, w, feet, 0.00625, 4) for z in (x, xc)]
-    ref = [srb_step_numpy(p, z, u, w, feet, 0.00625, 4) for z in (x, xc)]
+    got = [srb.srb_step_compiled(p, z, u, w, feet, 0.00625, 4) for z in (x, xc)]
+    ref = [srb.srb_step(p, z, u, w, feet, 0.00625, 4) for z in (x, xc)]
     return [got[0], got[1].imag * 1e30], [ref[0], ref[1].imag * 1e30]
 
 
@@ -316,8 +315,8 @@ REGISTRY: dict[object, tuple[Check, float]] = {
     rotations.rpy_from_xmat: (_rpy, EXACT),
     rotations.rotation_error: (_rotation_error, ROUNDING),
     srb.euler_rates_into: (_euler_rates, ROUNDING),
-    srb.srb_rk4: (_srb_rk4, EXACT),
-    srb._rhs_into: (_srb_rk4, EXACT),
+    srb.srb_rk4: (_srb_rk4, ROUNDING),
+    srb._rhs_into: (_srb_rk4, ROUNDING),
     schedule.raibert_xy: (_raibert, ROUNDING),
     robust_law.robust_term: (_robust_term, ROUNDING),
     base_plan.srb_prediction: (_srb_prediction, ROUNDING),

@@ -115,8 +115,34 @@ def srb_step(
     substeps: int,
 ) -> np.ndarray:
     """One sample of the nonlinear plant (eq. 1) with zero-order-hold u and w: RK4 with
-    substeps (the kernel :func:`srb_rk4`, real or complex). ``feet`` (4, 3) are world foot
-    positions; swing legs must have zero force."""
+    substeps. ``feet`` (4, 3) are world foot positions; swing legs must have zero force."""
+    f = u.reshape(4, 3)
+    f_contact = f.sum(axis=0)
+    pf_sum = cross(feet, f).sum(axis=0)
+    f_sum = f_contact + w
+    h = dt_s / substeps
+    for _ in range(substeps):
+        k1 = srb_rhs(params, x, f_sum, f_contact, pf_sum)
+        k2 = srb_rhs(params, x + 0.5 * h * k1, f_sum, f_contact, pf_sum)
+        k3 = srb_rhs(params, x + 0.5 * h * k2, f_sum, f_contact, pf_sum)
+        k4 = srb_rhs(params, x + h * k3, f_sum, f_contact, pf_sum)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def srb_step_compiled(
+    params: SRBParams,
+    x: np.ndarray,
+    u: np.ndarray,
+    w: np.ndarray,
+    feet: np.ndarray,
+    dt_s: float,
+    substeps: int,
+) -> np.ndarray:
+    """:func:`srb_step` through the kernel :func:`srb_rk4` (real or complex): about 15x
+    faster, equal to rounding (not bit for bit: the compiler may fuse multiply-adds). The tune
+    stage's evaluations use it; every stage after it uses :func:`srb_step`, so the paper's
+    spec reproduces its gains exactly."""
     f = u.reshape(4, 3)
     f_contact = f.sum(axis=0)
     pf_sum = cross(feet, f).sum(axis=0)

@@ -22,7 +22,7 @@ import numpy as np
 from robustgait.control.mpc import ConvexMPC, MPCSolution
 from robustgait.control.qp import QPResult
 from robustgait.model.schedule import TrotSchedule, raibert_foothold
-from robustgait.model.srb import NX, SRBParams, srb_step
+from robustgait.model.srb import NX, SRBParams, srb_step, srb_step_compiled
 
 N_AUG = NX + 4
 
@@ -37,8 +37,11 @@ class StepResult:
 class TemplateLoop:
     """Nonlinear SRB + MPC + Raibert foot placement, one sample at a time."""
 
-    def __init__(self, mpc: ConvexMPC, rk4_substeps: int) -> None:
+    def __init__(self, mpc: ConvexMPC, rk4_substeps: int, compiled: bool = False) -> None:
+        """``compiled`` integrates with the kernel (:func:`srb_step_compiled`, equal to
+        rounding): for the tune stage's many evaluations."""
         self.params: SRBParams = mpc.params
+        self._plant = srb_step_compiled if compiled else srb_step
         self.sched: TrotSchedule = mpc.sched
         self.mpc = mpc
         self.substeps = rk4_substeps
@@ -72,7 +75,7 @@ class TemplateLoop:
 
     def advance(self, k: int, z: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Plant step, shift with the reference, and foothold choice at touchdown."""
-        x = srb_step(
+        x = self._plant(
             self.params, z[:NX], u, w, self.feet_world(k, z), self.sched.dt_s, self.substeps
         )
         shift = self.sched.speed_mps * self.sched.dt_s

@@ -60,7 +60,7 @@ def evaluator(spec: GaitSpec, cache: Cache) -> Callable[[Design], Evaluation]:
     orbit, norm, c = orbit_settings(spec), tune_norm(spec), tune_constraints(spec)
 
     def make_loop(d: Design):
-        return template_loop(apply_design(spec, d))
+        return template_loop(apply_design(spec, d), compiled=True)
 
     def run(d: Design) -> Evaluation:
         key = design_key(d, context)
