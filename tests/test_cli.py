@@ -39,9 +39,10 @@ def _no_leftovers(folder: Path) -> None:
 
 # --- the happy path ------------------------------------------------------------------------
 def test_run_writes_every_artifact_and_plot(pipeline):
-    for stage in ("gait", "linearize", "floquet", "synth"):
+    for stage in ("tune", "gait", "linearize", "floquet", "synth"):
         assert (pipeline / f"{stage}.h5").is_file()
-    for png in ("gait_orbit.png", "H_norm.png", "multipliers.png", "stagewise_norms.png"):
+    pngs = ("tune.png", "gait_orbit.png", "H_norm.png", "multipliers.png", "stagewise_norms.png")
+    for png in pngs:
         assert (pipeline / png).stat().st_size > 10_000
 
 
@@ -78,7 +79,7 @@ def test_provenance_links_each_artifact_to_its_inputs(pipeline):
     with h5py.File(pipeline / "synth.h5") as h:
         inputs = json.loads(h.attrs["inputs_json"])
         spec_json = h.attrs["spec_json"]
-    assert {i["stage"] for i in inputs} == {"floquet", "linearize"}
+    assert {i["stage"] for i in inputs} == {"floquet", "linearize", "gait"}
     for i in inputs:
         assert file_sha256(pipeline / i["path"]) == i["sha256"]
     assert json.loads(spec_json)["name"] == "paper_trot_0p5"
@@ -87,7 +88,7 @@ def test_provenance_links_each_artifact_to_its_inputs(pipeline):
 def test_run_again_skips_current_stages(pipeline):
     r = invoke("run", SPEC, "--out", str(pipeline))
     assert r.exit_code == 0
-    assert r.output.count("current") == 4
+    assert r.output.count("current") == 5  # tune, gait, linearize, floquet, synth
 
 
 def test_inspect_human_and_json(pipeline):
@@ -99,6 +100,7 @@ def test_inspect_human_and_json(pipeline):
 
 
 def test_determinism_same_spec_same_numbers(tmp_path, pipeline):
+    _copy(pipeline / "tune.h5", tmp_path / "tune.h5")
     r = invoke("gait", SPEC, "--out", str(tmp_path))
     assert r.exit_code == 0
     with h5py.File(tmp_path / "gait.h5") as a, h5py.File(pipeline / "gait.h5") as b:
@@ -202,7 +204,7 @@ def test_lmi_solve_that_is_not_optimal(tmp_path, pipeline, monkeypatch):
     import robustgait.stages.synth as synth_stage
     from robustgait.analysis.lmi import SynthesisResult
 
-    for s in ("gait", "linearize", "floquet"):
+    for s in ("tune", "gait", "linearize", "floquet"):
         _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
 
     def fake(norm, A_bar, vertices, W_v, w_scale, **kw):
@@ -232,10 +234,10 @@ def test_changing_a_synth_field_makes_only_synth_stale(tiny, spec):
 
 @pytest.mark.slow  # fast twin: test_changing_a_synth_field_makes_only_synth_stale
 def test_adding_a_scenario_makes_nothing_stale(tmp_path, pipeline):
-    for s in ("gait", "linearize", "floquet", "synth"):
+    for s in ("tune", "gait", "linearize", "floquet", "synth"):
         _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     r = invoke("run", SPEC, "--out", str(tmp_path), "--set", "scenarios.mine.kind=none")
-    assert r.exit_code == 0 and r.output.count("current") == 4, r.output
+    assert r.exit_code == 0 and r.output.count("current") == 5, r.output
 
 
 @pytest.mark.parametrize(
@@ -254,18 +256,21 @@ def test_non_finite_values_are_one_line(tmp_path, command, override, field):
 def test_run_rebuilds_every_damaged_stage_in_one_run(tmp_path, pipeline):
     """floquet.h5 and synth.h5 truncated: one `run` rebuilds both (the floquet stage's
     multipliers plot does not stop on the damaged synth.h5)."""
-    for s in ("gait", "linearize", "floquet", "synth"):
+    for s in ("tune", "gait", "linearize", "floquet", "synth"):
         _copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     for s in ("floquet", "synth"):
         data = (tmp_path / f"{s}.h5").read_bytes()
         (tmp_path / f"{s}.h5").write_bytes(data[: len(data) // 3])
     r = invoke("run", SPEC, "--out", str(tmp_path))
     assert r.exit_code == 0, r.output
-    stages = ("gait", "linearize", "floquet", "synth")
+    stages = ("tune", "gait", "linearize", "floquet", "synth")
     rows = [ln.split() for ln in r.output.splitlines()]
     status = {w[0]: w[1] for w in rows if len(w) == 4 and w[0] in stages and w[3] == "s"}
-    assert status == {"gait": "current", "linearize": "current", "floquet": "ran", "synth": "ran"}
-    assert invoke("run", SPEC, "--out", str(tmp_path)).output.count("current") == 4
+    assert status == {
+        "tune": "current", "gait": "current", "linearize": "current", "floquet": "ran",
+        "synth": "ran",
+    }  # fmt: skip
+    assert invoke("run", SPEC, "--out", str(tmp_path)).output.count("current") == 5
 
 
 # --- progress and help text ----------------------------------------------------------------
