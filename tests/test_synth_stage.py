@@ -87,7 +87,7 @@ def test_sector_vertices_certify_the_scaled_term(pipeline, tmp_path) -> None:
     """Wiring on the real gait: synth.sector_min doubles the stored vertices and the bound holds
     for K and sector_min * K (slow: re-solves the gait's LMIs over 8 vertices; the certificate
     is covered fast by tests/test_polytope.py::test_sector_certificate_covers_the_scaled_term)."""
-    for s in ("gait", "linearize", "floquet"):
+    for s in ("tune", "gait", "linearize", "floquet"):
         shutil.copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
     sets = ["synth.sector_min=0.5"]
     r = runner.invoke(app, ["synth", str(PAPER_SPEC), "--out", str(tmp_path), "--set", sets[0]])
