@@ -105,6 +105,17 @@ def srb_rhs(
     return np.concatenate([rd, rdd, euler_rates(alpha, omega), omega_dot])
 
 
+def force_sums(
+    u: np.ndarray, w: np.ndarray, feet: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(sum_j f_j + w, sum_j f_j, sum_j p_j x f_j) of :func:`srb_rhs` from the stance forces
+    u (12,), the COM force w (3,) and the world feet (4, 3)."""
+    f = u.reshape(4, 3)
+    f_contact = f.sum(axis=0)
+    pf_sum = cross(feet, f).sum(axis=0)
+    return f_contact + w, f_contact, pf_sum
+
+
 def srb_step(
     params: SRBParams,
     x: np.ndarray,
@@ -116,10 +127,7 @@ def srb_step(
 ) -> np.ndarray:
     """One sample of the nonlinear plant (eq. 1) with zero-order-hold u and w: RK4 with
     substeps. ``feet`` (4, 3) are world foot positions; swing legs must have zero force."""
-    f = u.reshape(4, 3)
-    f_contact = f.sum(axis=0)
-    pf_sum = cross(feet, f).sum(axis=0)
-    f_sum = f_contact + w
+    f_sum, f_contact, pf_sum = force_sums(u, w, feet)
     h = dt_s / substeps
     for _ in range(substeps):
         k1 = srb_rhs(params, x, f_sum, f_contact, pf_sum)
@@ -143,10 +151,7 @@ def srb_step_compiled(
     faster, equal to rounding (not bit for bit: the compiler may fuse multiply-adds). The tune
     stage's evaluations use it; every stage after it uses :func:`srb_step`, so the paper's
     spec reproduces its gains exactly."""
-    f = u.reshape(4, 3)
-    f_contact = f.sum(axis=0)
-    pf_sum = cross(feet, f).sum(axis=0)
-    f_sum = f_contact + w
+    f_sum, f_contact, pf_sum = force_sums(u, w, feet)
     dtype = np.result_type(x, f_sum, pf_sum, np.float64)
     p = params
     return srb_rk4(
