@@ -23,7 +23,9 @@ from robustgait.analysis.tune.design import VARIABLES
 from robustgait.analysis.tune.evaluate import NormSettings
 from robustgait.control.mpc import ConvexMPC, MPCSettings
 from robustgait.control.qp import Backend
+from robustgait.control.rmpc import RobustMPC
 from robustgait.control.robust_law import RobustLaw
+from robustgait.control.vertex_policy import LearnedRMPC
 from robustgait.control.wbc import WBCParams
 from robustgait.model.schedule import TrotSchedule
 from robustgait.model.srb import SRBParams
@@ -101,12 +103,26 @@ def convex_mpc(spec: GaitSpec, backend: Backend | None = None) -> ConvexMPC:
     return ConvexMPC(srb_params(spec), trot_schedule(spec), mpc_settings(spec), backend)
 
 
+def planner(spec: GaitSpec, law: RobustLaw | None = None) -> ConvexMPC | LearnedRMPC:
+    """The MPC a controller runs: the normal MPC of eq. (5), or, for a law with a vertex
+    network (``rmpc2``, ``rmpc3``), the robust MPC over that network's vertices."""
+    mpc = convex_mpc(spec)
+    if law is None or law.rmpc is None:
+        return mpc
+    return LearnedRMPC(RobustMPC(mpc, law.rmpc.p), law.rmpc)
+
+
 def template_loop(
-    spec: GaitSpec, backend: Backend | None = None, compiled: bool = False
+    spec: GaitSpec,
+    backend: Backend | None = None,
+    compiled: bool = False,
+    law: RobustLaw | None = None,
 ) -> TemplateLoop:
     """The nonlinear template in closed loop with the MPC (``[plant]`` substeps); ``compiled``
-    integrates with the SRB kernel (the tune stage's evaluations)."""
-    return TemplateLoop(convex_mpc(spec, backend), spec.plant.rk4_substeps, compiled)
+    integrates with the SRB kernel (the tune stage's evaluations); ``law`` with a vertex
+    network runs its robust MPC (:func:`planner`)."""
+    mpc = convex_mpc(spec, backend) if law is None else planner(spec, law)
+    return TemplateLoop(mpc, spec.plant.rk4_substeps, compiled)
 
 
 def orbit_settings(spec: GaitSpec) -> OrbitSettings:
@@ -275,5 +291,5 @@ def layered_loop(
     :func:`layered_config` gives that).
     """
     return LayeredLoop(
-        law, model, convex_mpc(spec), wbc_params(spec), loop_settings(spec), force, config
+        law, model, planner(spec, law), wbc_params(spec), loop_settings(spec), force, config
     )

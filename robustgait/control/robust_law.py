@@ -18,10 +18,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robustgait.jit import kernel
+
+if TYPE_CHECKING:  # vertex_policy imports the MPC, whose kernels import this module
+    from robustgait.control.vertex_policy import VertexNetwork
 
 
 @kernel
@@ -79,6 +83,9 @@ class RobustLaw:
     name: str = "normal"
     v_max_N: float | None = None  # scale v down so that no component exceeds this (N)
     S: np.ndarray | None = None  # (n_law, n) coordinates of the law; None: the identity
+    #: With a network, the controller is the RL-based robust MPC (:mod:`~robustgait.control.
+    #: vertex_policy`) in place of the normal MPC; its own term K is then zero.
+    rmpc: VertexNetwork | None = None
 
     @property
     def M(self) -> int:

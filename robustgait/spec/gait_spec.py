@@ -6,6 +6,7 @@ from pydantic import Field, model_validator
 
 from robustgait.spec.base import SpecError, _Frozen
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
+from robustgait.spec.rmpc import RMPC
 from robustgait.spec.scenario import Scenario
 from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plant, Robot, Synth
 from robustgait.spec.tune import Tune
@@ -29,6 +30,7 @@ class GaitSpec(_Frozen):
     validate_: Validate = Field(Validate(), alias="validate")
     wbc: WBC = WBC()
     a1: A1Loop = A1Loop()
+    rmpc: RMPC = RMPC()
 
     @model_validator(mode="after")
     def _cross_checks(self) -> GaitSpec:

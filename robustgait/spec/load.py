@@ -88,6 +88,8 @@ STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
     "linearize": (*_GAIT_SECTIONS, "linearize"),
     "floquet": (*_GAIT_SECTIONS, "linearize", "floquet"),
     "synth": (*_GAIT_SECTIONS, "tune", "linearize", "floquet", "synth"),
+    # the vertex network of the RL-based robust MPC: trained on the A1 loop
+    "rmpc": (*_GAIT_SECTIONS, "tune", "failure", "wbc", "a1", "rmpc"),
 }
 
 

@@ -70,7 +70,7 @@ def run_srb_trial(
     no touchdown re-anchoring).
     """
     check_plant_reference(spec, "srb")
-    loop = loop or template_loop(spec)
+    loop = loop or template_loop(spec, law=law if law.rmpc is not None else None)
     mode = spec.validation.feedback
     dt, M = loop.sched.dt_s, loop.M
     n_steps = int(round(scenario.duration_s / dt))

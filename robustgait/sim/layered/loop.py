@@ -196,18 +196,33 @@ class LayeredLoop:
         return min(1.0, (t_s - c.law_start_s) / c.law_ramp_s)
 
     # ------------------------------------------------------------------ high level
-    def _mpc_update(self, k: int, t_s: float) -> None:
-        """Measure, run the MPC and the robust law, plan swings and the base target."""
-        t0 = time.perf_counter()
+    def sample_state(
+        self, k: int, t_s: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What MPC sample k reads after ``mj_step1``: the reference r_ref (re-anchored first
+        at a touchdown with :attr:`LoopSettings.reanchor_at_touchdown`), x (eq. 25), the feet
+        and z = (x, the stance feet's (x, y)). Calling it again at the same step gives the
+        same values (a training environment observes before the update runs)."""
         meas, data, sched = self.meas, self.data, self.sched
-        contact = sched.contact(k)
         if self.reanchor and sched.is_touchdown(k):
             com = meas.com(data)
             self.ref_xy = com[0:2] - self.law.Z_star[k % self.law.M, 0:2]
             self.t_ref_s = t_s
         ref = self.reference_xy(t_s)
-        # x (eq. 25), feet, z = (x, the stance feet's (x, y))
         x, feet, z = meas.mpc_sample(data, sched.stance_legs(k), ref)
+        return ref, x, feet, z
+
+    @property
+    def mpc_due(self) -> bool:
+        """Whether the current step starts MPC sample ``k`` (its time has come)."""
+        return self.t_s + STEP_TIME_EPS_S >= self.k * self.dt
+
+    def _mpc_update(self, k: int, t_s: float) -> None:
+        """Measure, run the MPC and the robust law, plan swings and the base target."""
+        t0 = time.perf_counter()
+        meas, sched = self.meas, self.sched
+        contact = sched.contact(k)
+        ref, x, feet, z = self.sample_state(k, t_s)
         stance_xy = z[12:16].reshape(2, 2)
         v = self.law(k, z[: self.law.n], self.law_weight(t_s))  # the ramp multiplies v
         tq = time.perf_counter()
@@ -340,11 +355,20 @@ class LayeredLoop:
 
         Raises :class:`~robustgait.control.mpc.MPCError` when the MPC QP fails.
         """
+        self.physics_begin()
+        self.mpc_begin()
+
+    def physics_begin(self) -> None:
+        """``mj_step1``: the kinematics of the current state (the first part of
+        :meth:`tick_begin`; a training environment observes between the two)."""
         t0 = time.perf_counter()
         mujoco.mj_step1(self.model, self.data)
         self._c0 = self.stats.timer.add(LoopTimer.PHYSICS, t0)
         self._mpc_ran = False
-        if self.t_s + STEP_TIME_EPS_S >= self.k * self.dt:
+
+    def mpc_begin(self) -> None:
+        """The MPC update if a sample is due (the second part of :meth:`tick_begin`)."""
+        if self.mpc_due:
             self._mpc_update(self.k, self.t_s)
             self.k += 1
             self._mpc_ran = True
