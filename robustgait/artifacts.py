@@ -40,6 +40,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
     "synth": 3,  # 2: S, sector_min, stagewise norms on the synthesized output; 3: the flags
     # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds)
+    "rmpc": 1,  # the vertex network of the RL-based robust MPC (rmpc2.h5, rmpc3.h5)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
 

@@ -185,7 +185,9 @@ def validate(
     controller: Annotated[
         str,
         typer.Option(
-            "--controller", help="a controller of validation.laws, a comma-separated list, or all"
+            "--controller",
+            help="normal, h2, hinf, damper, rmpc2, rmpc3 (after train-rmpc), a comma-separated "
+            "list, or all (the first four)",
         ),
     ] = "all",
     sweep: Annotated[
@@ -234,13 +236,13 @@ def validate(
 ):
     """Closed-loop validation: the robust law (eq. 22) against the normal MPC."""
     from robustgait.pipeline import default_out_dir, run_validate
-    from robustgait.validation.laws import CONTROLLERS
+    from robustgait.validation.laws import ALL
     from robustgait.validation.request import make_request
 
     s = _load(spec, set_, [])
     folder = out_dir or default_out_dir(s)
     names = (
-        CONTROLLERS
+        ALL
         if controller == "all"
         else tuple(dict.fromkeys(n.strip() for n in controller.split(",")))
     )
@@ -347,6 +349,50 @@ def _progress_bar(console=None):
         console=console,
         transient=True,
     )
+
+
+@app.command("train-rmpc")
+def train_rmpc(
+    spec: SpecArg,
+    vertices: Annotated[int, typer.Option("--vertices", help="p: 2 or 3 learned vertices")] = 3,
+    seed: Annotated[int, typer.Option("--seed", help="training seed (rmpc.seed)")] = 0,
+    set_: SetOpt = None,
+    out_dir: OutOpt = None,
+):
+    """Train the RL-based robust MPC's vertex network on the A1 (PPO; resumable); writes
+    rmpc<p>-seed<s>.h5 and its learning curve. Needs the extra: pip install -e '.[rl]'."""
+    from robustgait.pipeline import default_out_dir
+    from robustgait.pipeline import train_rmpc as run_training
+
+    if vertices not in (2, 3):
+        _fail(f"--vertices {vertices}: the comparison has 2 or 3 vertices; pass 2 or 3")
+    s = _load(spec, set_, [f"rmpc.seed={seed}"])
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        _fail("train-rmpc needs stable-baselines3 and torch; run pip install -e '.[rl]'")
+    folder = out_dir or default_out_dir(s)
+    bar = _progress_bar()
+    with bar if bar is not None else contextlib.nullcontext() as prog:
+        total = s.rmpc.total_timesteps
+        task = prog.add_task(f"train rmpc{vertices}", total=total) if prog else None
+        last = [0.0]
+
+        def progress(done: int, total: int, curve) -> None:
+            if prog is not None:
+                prog.update(task, completed=done)
+            elif time.monotonic() - last[0] > 30 or done >= total:
+                last[0] = time.monotonic()
+                tail = curve.lengths_s[-20:]
+                mean = sum(tail) / len(tail) if tail else float("nan")
+                _progress(f"train rmpc{vertices}: {done}/{total} steps, {len(curve.returns)} "
+                          f"episodes, mean length of the last 20 {mean:.1f} s")  # fmt: skip
+
+        try:
+            path = run_training(s, folder, vertices, str(spec), progress)
+        except _user_errors() as exc:
+            _fail(_message(exc))
+    out.print(f"wrote {path}")
 
 
 @app.command()

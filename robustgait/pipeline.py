@@ -17,6 +17,8 @@ from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 from robustgait import plots
 from robustgait.artifacts import (
     Artifact,
@@ -32,12 +34,17 @@ from robustgait.assemble import apply_design
 from robustgait.control.robust_law import RobustLaw
 from robustgait.files import write_text_atomic
 from robustgait.plots.validation import validation_plots
-from robustgait.spec import GaitSpec, canonical_json, spec_differences
+from robustgait.spec import GaitSpec, canonical_json, spec_differences, spec_sha256
 from robustgait.stages import floquet, gait, linearize, synth, tune
 from robustgait.stages import validate as validate_stage
 from robustgait.validation.campaign import OWN_MODEL, Calibration
 from robustgait.validation.executors import Executor, make_executor
-from robustgait.validation.laws import CONTROLLERS, laws_from_artifacts, upstream_stages
+from robustgait.validation.laws import (
+    CONTROLLERS,
+    RMPC_CONTROLLERS,
+    laws_from_artifacts,
+    upstream_stages,
+)
 from robustgait.validation.records import RecordStore
 from robustgait.validation.request import ValidateRequest
 
@@ -169,8 +176,15 @@ def validate_path(out_dir: Path, plant: str, scenario: str, mode: str = "single"
 def read_upstream(
     spec: GaitSpec, out_dir: Path, stages: tuple[str, ...], spec_arg: str = "SPEC"
 ) -> dict[str, Artifact]:
-    """The checked artifacts ``stages`` of ``out_dir``."""
-    return {s: read_artifact(artifact_path(out_dir, s), s, spec, spec_arg) for s in stages}
+    """The checked artifacts ``stages`` of ``out_dir`` (``rmpc2``, ``rmpc3``: the weights
+    artifact of seed ``rmpc.seed``, :func:`rmpc_path`)."""
+    out = {}
+    for s in stages:
+        if s in RMPC_CONTROLLERS:
+            out[s] = _read_rmpc(spec, out_dir, RMPC_CONTROLLERS[s], spec_arg)
+        else:
+            out[s] = read_artifact(artifact_path(out_dir, s), s, spec, spec_arg)
+    return out
 
 
 def load_laws(
@@ -334,3 +348,55 @@ def run_validate(
     for png in validation_plots(path, result.root):
         progress(f"wrote {png}")
     return path, result.root
+
+
+# --- the RL-based robust MPC's vertex network ---------------------------------------------
+def rmpc_path(out_dir: Path, p: int, seed: int) -> Path:
+    """The weights artifact of the network with ``p`` vertices trained with ``seed``."""
+    return Path(out_dir) / f"rmpc{p}-seed{seed}.h5"
+
+
+def _read_rmpc(spec: GaitSpec, out_dir: Path, p: int, spec_arg: str = "SPEC") -> Artifact:
+    """The weights artifact of ``rmpc<p>`` (seed ``rmpc.seed``), checked against the resolved
+    ``spec`` (``[rmpc]``, the gait, MPC, WBC and loop sections) and the schema version."""
+    path = rmpc_path(out_dir, p, spec.rmpc.seed)
+    fix = f"run `robustgait train-rmpc {spec_arg} --vertices {p} --seed {spec.rmpc.seed}`"
+    if not path.is_file():
+        raise ArtifactError(f"{path}: missing vertex network of rmpc{p}; {fix}")
+    try:
+        return read_artifact(path, "rmpc", spec, spec_arg)
+    except ArtifactError as exc:
+        raise ArtifactError(f"{exc} (the network: {fix})") from None
+
+
+def train_rmpc(
+    spec: GaitSpec,
+    out_dir: Path,
+    p: int,
+    spec_arg: str = "SPEC",
+    progress: Callable[[int, int, object], None] = lambda *_a: None,
+) -> Path:
+    """Train (or resume) the vertex network of ``rmpc<p>`` on the A1 loop and write its
+    weights artifact (:mod:`robustgait.learning.train`)."""
+    from robustgait.learning.train import train
+    from robustgait.plots.rmpc import learning_curve_png
+    from robustgait.validation.laws import weights_group
+
+    rs = resolved_spec(spec, out_dir, spec_arg)
+    gait_art = read_artifact(artifact_path(out_dir, "gait"), "gait", rs, spec_arg)
+    folder = Path(out_dir) / f"rmpc{p}-seed{spec.rmpc.seed}"
+    length = {"total_timesteps": 1, "checkpoint_every_steps": 1}  # the key omits the length
+    key = spec_sha256(rs.model_copy(update={"rmpc": rs.rmpc.model_copy(update=length)}), "rmpc")
+    net, curve, budget = train(rs, gait_art["z_aug"], gait_art["contact"], p, folder, progress,
+                               learning_curve_png, key=f"p{p} {key}")  # fmt: skip
+    group = weights_group(net, {"seed": spec.rmpc.seed, "budget_json": json.dumps(budget)})
+    group.data.update({
+        "curve_steps": np.asarray(curve.steps, dtype=np.int64),
+        "curve_returns": np.asarray(curve.returns),
+        "curve_lengths_s": np.asarray(curve.lengths_s),
+        "curve_failed": np.asarray(curve.failed, dtype=bool),
+    })  # fmt: skip
+    path = write_artifact(rmpc_path(out_dir, p, spec.rmpc.seed), "rmpc", rs, group,
+                          [artifact_path(out_dir, "gait")])  # fmt: skip
+    learning_curve_png(curve, path.with_suffix(".png"))
+    return path

@@ -24,7 +24,7 @@ from robustgait.pipeline import load_laws
 from robustgait.spec import Scenario
 from robustgait.validation.campaign import Plan, run_campaign
 from robustgait.validation.executors import DaskExecutor, ProcessExecutor
-from robustgait.validation.laws import CONTROLLERS
+from robustgait.validation.laws import ALL as CONTROLLERS
 from robustgait.validation.records import RecordStore
 from robustgait.validation.stats import mcnemar_exact_p, paired_counts, survival_curve
 from tests.conftest import PAPER_SPEC

@@ -26,6 +26,7 @@ LAYERS: list[list[str]] = [
     ["robustgait.artifacts", "robustgait.assemble"],
     ["robustgait.plots"],
     ["robustgait.validation"],
+    ["robustgait.learning"],
     ["robustgait.stages"],
     ["robustgait.pipeline"],
     ["robustgait.cli"],

@@ -45,7 +45,7 @@ from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.a1_log import Recorder, assemble_log
 from robustgait.validation.trial import Outcome, TrialLog, tilt_reason
 
-__all__ = ["A1TrialError", "build_scene", "measured_orbit", "run_a1_trial"]
+__all__ = ["A1TrialError", "build_scene", "check_failure", "measured_orbit", "run_a1_trial"]
 
 PROGRESS_EVERY_S = 0.5  # progress callback period in simulated time
 
@@ -67,7 +67,7 @@ def build_scene(scenario: Scenario, model_path: str | Path | None = None) -> muj
     return load_scene(model_path, terrain=terrain, payload=payload)
 
 
-def _check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str:
+def check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str:
     """The first failure criterion that the current state violates, or ''."""
     f = spec.failure
     x = loop.x
@@ -185,7 +185,7 @@ def run_a1_trial(
                 c = clock()
                 rec.sample(loop, loop.t_s)
                 c = timer.add(LoopTimer.LOGGING, c)
-                reason = _check_failure(loop, spec, loop.contact)
+                reason = check_failure(loop, spec, loop.contact)
                 timer.add(LoopTimer.CHECKS, c)
                 if reason:
                     outcome = Outcome(False, loop.t_s, reason)

@@ -132,6 +132,8 @@ class Plan:
         """What a campaign folder's records belong to (:class:`RecordStore`)."""
         data = json.loads(canonical_json(self.spec))
         data["scenarios"] = {self.scenario_name: data["scenarios"][self.scenario_name]}
+        # [rmpc] decides only the RL-based robust MPC's records, which carry their weights
+        data.pop("rmpc", None)
         spec_json = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return {
             # the resolved spec without the other scenarios: adding one resumes, not restarts
@@ -168,16 +170,19 @@ def run_campaign(
     A record that comes back twice (a retried task whose first attempt also finished) is
     stored and counted once.
     """
-    wanted = {t.key for t in plan.tasks()}
-    # records of seeds beyond this plan (an earlier, larger --trials) stay on disk, unused
-    results = {k: r for k, r in store.load().items() if k in wanted}
+    weights = {t.key: t.weights for t in plan.tasks()}
+    # records of seeds beyond this plan (an earlier, larger --trials) stay on disk, unused;
+    # an RL-based robust MPC's records run with other weights (a retrained network) run again
+    loaded = store.load()
+    results = {k: r for k, r in loaded.items() if k in weights and r.weights == weights[k]}
+    stale = {k for k in loaded if k in weights and k not in results}
     on_record(None, results)
     todo = [t for t in plan.tasks() if t.key not in results]
     tag = hashlib.sha256(json.dumps(plan.key(), sort_keys=True).encode()).hexdigest()[:10]
     for rec in executor.map_unordered(run_trial, todo, _task_key(tag)):
         if rec.key in results:
             continue
-        store.append(rec)
+        store.append(rec, replace=rec.key in stale)
         results[rec.key] = rec
         on_record(rec, results)
     return results

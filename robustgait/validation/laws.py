@@ -9,15 +9,22 @@ as a RobustLaw with ``Lambda_inv = I``, so every plant applies it exactly like t
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 import numpy as np
 
-from robustgait.artifacts import Artifact
+from robustgait.artifacts import Artifact, Group
 from robustgait.control.robust_law import RobustLaw
+from robustgait.control.vertex_policy import VertexNetwork
 from robustgait.spec import GaitSpec
 
-CONTROLLERS = ("normal", "h2", "hinf", "damper")
+RMPC_CONTROLLERS = {"rmpc2": 2, "rmpc3": 3}
+"""The RL-based robust MPC with 2 and 3 learned vertices: controller name -> p."""
+CONTROLLERS = ("normal", "h2", "hinf", "damper", *RMPC_CONTROLLERS)
+#: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
+#: need ``robustgait train-rmpc`` first and are named explicitly).
+ALL = ("normal", "h2", "hinf", "damper")
 SYNTHESIZED = ("h2", "hinf")
 #: Stance legs that share the damper's force (a trot has two on the ground at every sample).
 STANCE_LEGS = 2
@@ -32,9 +39,11 @@ def damper_gain(n: int, d_Ns_per_m: float) -> np.ndarray:
 
 
 def upstream_stages(controllers: tuple[str, ...]) -> tuple[str, ...]:
-    """The artifacts the laws of ``controllers`` are built from."""
+    """The artifacts the laws of ``controllers`` are built from (``rmpc2``, ``rmpc3``: their
+    weights artifacts, :func:`robustgait.pipeline.read_upstream` finds them)."""
     synthesized = any(c in SYNTHESIZED for c in controllers)
-    return ("gait", "floquet", "synth") if synthesized else ("gait",)
+    base = ("gait", "floquet", "synth") if synthesized else ("gait",)
+    return base + tuple(c for c in RMPC_CONTROLLERS if c in controllers)
 
 
 def laws_from_artifacts(
@@ -48,6 +57,10 @@ def laws_from_artifacts(
     for c in controllers:
         if c == "normal":
             laws[c] = RobustLaw.zero(Z, contact)
+            continue
+        if c in RMPC_CONTROLLERS:
+            net = network_of_artifact(arts[c])
+            laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, rmpc=net)
             continue
         if c == "damper":
             n = Z.shape[1]
@@ -74,3 +87,29 @@ def laws_from_artifacts(
             v_max_N=spec.validation.v_max_N,
         )
     return laws
+
+
+
+
+def weights_group(net: VertexNetwork, attrs: dict) -> Group:
+    """The weights artifact's content: the layers, the bounds, the orbit, and ``attrs``
+    (seed, training budget)."""
+    data = {"d_max": net.d_max, "obs_scale": net.obs_scale, "x_star": net.x_star}
+    for i, (W, b) in enumerate(zip(net.weights, net.biases, strict=True)):
+        data[f"W{i}"], data[f"b{i}"] = W, b
+    g = Group(data=data, attrs={"p": net.p, "layers": len(net.weights), **attrs})
+    g.units.update({"d_max": "m/s^2 (0:3), rad/s^2 (3:6)"})
+    return g
+
+
+def network_of_artifact(art: Artifact) -> VertexNetwork:
+    """The :class:`VertexNetwork` of a weights artifact (``rmpc<p>-seed<s>.h5``)."""
+    n = int(art.attrs["layers"])
+    return VertexNetwork(
+        tuple(art[f"W{i}"] for i in range(n)),
+        tuple(art[f"b{i}"] for i in range(n)),
+        art["d_max"],
+        art["obs_scale"],
+        art["x_star"],
+        int(art.attrs["p"]),
+    )

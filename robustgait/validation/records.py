@@ -134,10 +134,11 @@ class RecordStore:
         self.warn(f"warning: damaged record {path} ({reason}) moved to {dest}; its trial runs "
                   "again")  # fmt: skip
 
-    def append(self, rec: TrialRecord) -> bool:
-        """Store ``rec`` unless its (controller, seed) is already stored; True if written."""
+    def append(self, rec: TrialRecord, replace: bool = False) -> bool:
+        """Store ``rec`` unless its (controller, seed) is already stored (``replace``: a
+        record of other weights is); True if written."""
         path = self.path_of(rec.controller, rec.seed)
-        if path.exists():
+        if path.exists() and not replace:
             return False
         write_text_atomic(path, rec.to_json())
         return True

@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from robustgait.errors import UserError
 from robustgait.spec import GaitSpec, Scenario
-from robustgait.validation.laws import CONTROLLERS
+from robustgait.validation.laws import ALL, CONTROLLERS
 from robustgait.validation.runner import magnitude_field
 from robustgait.validation.trial import check_plant_reference
 
@@ -80,7 +80,7 @@ class ValidateRequest(BaseModel):
     plant: Literal["srb", "a1"] = "srb"
     mode: Literal["single", "sweep", "trials"] = "single"
     scenario: str
-    controllers: tuple[str, ...] = CONTROLLERS
+    controllers: tuple[str, ...] = ALL
     seed: int = Field(0, ge=0, description="first seed of a campaign")
     trials: int | None = Field(None, ge=1, description="paired seeds per controller")
     workers: int | None = Field(None, ge=1, description="campaign processes (None: all cores)")

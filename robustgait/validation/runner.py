@@ -119,6 +119,11 @@ class TrialTask:
         return (self.controller, self.seed)
 
     @property
+    def weights(self) -> str:
+        """The vertex network's digest for an RL-based robust MPC, else ''."""
+        return "" if self.law.rmpc is None else self.law.rmpc.digest()
+
+    @property
     def magnitude(self) -> float:
         """The campaign's magnitude, as the resolved scenario holds it."""
         return float(getattr(self.scenario, magnitude_field(self.scenario)))
@@ -150,6 +155,8 @@ class TrialRecord:
     trace_com_y_m: list[float] = field(default_factory=list)
     trace_com_z_m: list[float] = field(default_factory=list)
     max_raw_v_N: float = math.nan
+    #: sha256 of the vertex network of an RL-based robust MPC (``rmpc2``, ``rmpc3``), else ''
+    weights: str = ""
 
     @property
     def key(self) -> tuple[str, int]:
@@ -248,4 +255,5 @@ def run_trial(task: TrialTask) -> TrialRecord:
         wall_s=wall,
         **trace,
         max_raw_v_N=raw_term_peak_N(task.law, log, law_on_s),
+        weights=task.weights,
     )

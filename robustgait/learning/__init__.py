@@ -1,0 +1,1 @@
+"""Training the vertex network of the RL-based robust MPC (``robustgait train-rmpc``)."""
