@@ -9,6 +9,8 @@
    ratios to a bare mj_step and to plain daqp calls in the same run.
 5. `bench_campaign.py`: campaign throughput and the estimated wall time of Fig. 6.
 6. `bench_tune.py`: one tune evaluation, compiled SRB step against the numpy RK4.
+7. `bench_rmpc.py`: the RL-based robust MPC's QP and sample times against the normal MPC's,
+   on the paper's configuration (the comparison of Fig. 10 reports 4.2 / 10.9 ms).
 
 The machine is shared and noisy: read medians and ratios from one run.
 """
@@ -90,6 +92,7 @@ if __name__ == "__main__":
     )
     bench_mpc()
     bench_pipeline()
-    for script in ("bench_tune.py", "bench_wbc.py", "bench_a1.py", "bench_campaign.py"):
+    for script in ("bench_tune.py", "bench_wbc.py", "bench_a1.py", "bench_campaign.py",
+                   "bench_rmpc.py"):  # fmt: skip
         print()
         subprocess.run([sys.executable, str(ROOT / "bench" / script)], check=False)

@@ -173,6 +173,14 @@ def validate_path(out_dir: Path, plant: str, scenario: str, mode: str = "single"
     return Path(out_dir) / "validate" / f"{plant}-{scenario}{suffix}{ext}"
 
 
+def upstream_path(spec: GaitSpec, out_dir: Path, stage: str) -> Path:
+    """The file of an upstream stage: ``<stage>.h5``, or the weights of ``rmpc2``/``rmpc3``
+    (seed ``rmpc.seed``, :func:`rmpc_path`)."""
+    if stage in RMPC_CONTROLLERS:
+        return rmpc_path(out_dir, RMPC_CONTROLLERS[stage], spec.rmpc.seed)
+    return artifact_path(out_dir, stage)
+
+
 def read_upstream(
     spec: GaitSpec, out_dir: Path, stages: tuple[str, ...], spec_arg: str = "SPEC"
 ) -> dict[str, Artifact]:
@@ -183,7 +191,7 @@ def read_upstream(
         if s in RMPC_CONTROLLERS:
             out[s] = _read_rmpc(spec, out_dir, RMPC_CONTROLLERS[s], spec_arg)
         else:
-            out[s] = read_artifact(artifact_path(out_dir, s), s, spec, spec_arg)
+            out[s] = read_artifact(upstream_path(spec, out_dir, s), s, spec, spec_arg)
     return out
 
 
@@ -332,7 +340,7 @@ def run_validate(
 
         load_scene(request.model_path)  # a missing file or name: one line, before any work
     stages = validate_stage.upstream(request)
-    inputs = [artifact_path(out_dir, s) for s in stages]
+    inputs = [upstream_path(spec, out_dir, s) for s in stages]
     upstream = read_upstream(spec, out_dir, stages, spec_arg)
     files = CampaignFiles(spec, out_dir, request, inputs, progress)
     if not request.campaign and not force:

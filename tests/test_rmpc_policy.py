@@ -14,6 +14,7 @@ import dataclasses
 import json
 import re
 import shutil
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -217,3 +218,33 @@ def test_training_smoke_writes_weights_and_resumes(pipeline, tmp_path) -> None:
 def test_train_rmpc_refuses_other_vertex_counts(tmp_path) -> None:
     r = CliRunner().invoke(app, ["train-rmpc", str(PAPER_SPEC), "--vertices", "4"])
     assert r.exit_code == 2 and "2 or 3" in r.output
+
+
+def test_a1_campaign_runs_the_rmpc_and_reruns_it_for_new_weights(pipeline, tmp_path) -> None:
+    """The learned RMPC in a campaign: its records carry the network's digest, the artifact
+    lists the weights file as an input, and a retrained network's records run again while the
+    normal MPC's are kept."""
+    out = tmp_path / "art"
+    shutil.copytree(pipeline, out)
+    spec = load_spec(PAPER_SPEC)
+    Z = artifacts.load(out / "gait.h5")["z_aug"]
+    args = ["validate", str(PAPER_SPEC), "--out", str(out), "--plant", "a1", "--scenario",
+            "terrain", "--trials", "1", "--controller", "normal,rmpc2", "--workers", "1",
+            "--set", "scenarios.terrain.terrain_length_m=0.5"]  # fmt: skip
+    nets = [_random_net(spec, 2, Z[:, :NX], scale=0.05, seed=s) for s in (0, 1)]
+    seen = []
+    for net in nets:
+        write_artifact(rmpc_path(out, 2, 0), "rmpc", spec, weights_group(net, {"seed": 0}))
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 0, r.output
+        path = out / "validate" / "a1-terrain-trials.h5"
+        art = artifacts.load(path)
+        inputs = [Path(i["path"]).name for i in json.loads(art.attrs["inputs_json"])]
+        assert "rmpc2-seed0.h5" in inputs
+        recs = {p.name: json.loads(p.read_text()) for p in (path.with_suffix("") / "records")
+                .glob("*.json")}  # fmt: skip
+        rm = [v for v in recs.values() if v["controller"] == "rmpc2"]
+        assert len(rm) == 1 and rm[0]["weights"] == net.digest()
+        seen.append({v["controller"]: v["wall_s"] for v in recs.values()})
+    assert seen[0]["normal"] == seen[1]["normal"]  # kept, not rerun
+    assert seen[0]["rmpc2"] != seen[1]["rmpc2"]  # the new network's trial ran

@@ -41,3 +41,27 @@ def learning_curve_png(curve, path: Path) -> Path | None:
     ax[2].grid(alpha=0.3)
     fig.suptitle(f"vertex network training: {steps.size} episodes, {int(steps[-1])} steps")
     return _save(fig, Path(path))
+
+
+def learning_curves_png(curves: dict[str, object], path: Path) -> Path | None:
+    """Several trainings on one figure (one colour per label: vertices and seed): the moving
+    mean of the episode return and of the failed fraction against training steps."""
+    if not curves:
+        return None
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
+    for label, c in curves.items():
+        steps = np.asarray(c.steps, dtype=float)
+        if steps.size == 0:
+            continue
+        for a, y in ((ax[0], np.asarray(c.returns)), (ax[1], np.asarray(c.failed, float))):
+            m = _moving(y, WINDOW)
+            a.plot(steps[steps.size - m.size :], m, lw=1.5, label=label)
+    ax[0].set_ylabel(f"episode return (moving mean of {WINDOW})")
+    ax[1].set_ylabel(f"failed episodes (moving mean of {WINDOW})")
+    ax[1].set_ylim(0, 1)
+    for a in ax:
+        a.set_xlabel("training steps (MPC samples, 6.25 ms)")
+        a.grid(alpha=0.3)
+    ax[0].legend(fontsize=8)
+    fig.suptitle("vertex network trainings (PPO, A1 on random block terrain)")
+    return _save(fig, Path(path))

@@ -38,11 +38,15 @@ class RMPC(_Frozen):
     seed: int = Field(0, ge=0, description="training seed; names the weights file")
     # --- training (robustgait train-rmpc) ---------------------------------------------------
     total_timesteps: int = Field(
-        200_000, ge=1, description="MPC samples of experience (the RL steps) in all"
+        300_000, ge=1, description="MPC samples of experience (the RL steps) in all: 1 875 "
+        "simulated s, about 20 min of one core at 250 steps/s (the shipped weights' budget)"
     )
     episode_s: float = Field(10.0, gt=0, description="simulated time of one episode (s)")
-    n_envs: int = Field(2, ge=1, description="environments, one process each")
-    n_steps: int = Field(1024, ge=8, description="PPO roll-out length per environment")
+    n_envs: int = Field(
+        1, ge=1, description="environments, one process each (>1: SubprocVecEnv); the shipped "
+        "weights used 1 per training and ran two trainings at a time on the 2 cores"
+    )
+    n_steps: int = Field(2048, ge=8, description="PPO roll-out length per environment")
     batch_size: int = Field(256, ge=8, description="PPO minibatch")
     n_epochs: int = Field(5, ge=1, description="PPO epochs per roll-out")
     learning_rate: float = Field(3e-4, gt=0, description="Adam step of PPO")
