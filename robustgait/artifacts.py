@@ -31,7 +31,7 @@ import numpy as np
 from robustgait import __version__
 from robustgait.errors import UserError
 from robustgait.files import write_atomic
-from robustgait.spec import GaitSpec, canonical_json, spec_sha256
+from robustgait.spec import STAGE_SECTIONS, GaitSpec, canonical_json, spec_differences, spec_sha256
 
 SCHEMA_VERSIONS: dict[str, int] = {
     "tune": 2,  # 2: force rows (force_sq)
@@ -205,12 +205,16 @@ def load(path: Path) -> Artifact:
         ) from None
 
 
-def read_artifact(path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC") -> Artifact:
-    """Read an upstream artifact and check schema, version, spec hash and its own inputs."""
+def read_artifact(
+    path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC", remake: str | None = None
+) -> Artifact:
+    """Read an upstream artifact and check schema, version, spec hash and its own inputs.
+
+    ``remake`` is the command that makes it (default ``robustgait <stage> SPEC``)."""
     path = Path(path)
-    fix = f"run `robustgait {stage} {spec_arg}` first"
+    remake = remake or f"robustgait {stage} {spec_arg}"
     if not path.is_file():
-        raise ArtifactError(f"{path}: missing {stage} artifact; {fix}")
+        raise ArtifactError(f"{path}: missing {stage} artifact; run `{remake}` first")
     try:
         with h5py.File(path, "r") as h:
             art = Artifact(path, _read_group(h))
@@ -221,18 +225,17 @@ def read_artifact(path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC"
     a = art.attrs
     if a.get("schema") != f"robustgait/{stage}":
         raise ArtifactError(
-            f"{path}: schema '{a.get('schema')}' is not robustgait/{stage}; "
-            f"re-run `robustgait {stage} {spec_arg}`"
+            f"{path}: schema '{a.get('schema')}' is not robustgait/{stage}; re-run `{remake}`"
         )
     if a.get("schema_version") != SCHEMA_VERSIONS[stage]:
         raise ArtifactError(
             f"{path}: schema version {a.get('schema_version')} but this robustgait reads "
-            f"{SCHEMA_VERSIONS[stage]}; re-run `robustgait {stage} {spec_arg}`"
+            f"{SCHEMA_VERSIONS[stage]}; re-run `{remake}`"
         )
     if a.get("stage_spec_sha256") != spec_sha256(spec, stage):
         raise ArtifactError(
-            f"{path}: made from a different spec (hash mismatch); re-run "
-            f"`robustgait {stage} {spec_arg}` (or `robustgait run {spec_arg}`)"
+            f"{path}: made from a different spec ({_differing(a, spec, stage)}); "
+            f"re-run `{remake}`"
         )
     stale = stale_inputs(art)
     if stale:
@@ -241,6 +244,23 @@ def read_artifact(path: Path, stage: str, spec: GaitSpec, spec_arg: str = "SPEC"
             f"`robustgait run {spec_arg}`"
         )
     return art
+
+
+def _differing(attrs: dict, spec: GaitSpec, stage: str) -> str:
+    """The fields of ``stage``'s sections in which the artifact's spec and ``spec`` differ."""
+    try:
+        old = json.loads(attrs.get("spec_json", ""))
+    except json.JSONDecodeError:
+        return "hash mismatch"
+    sections = STAGE_SECTIONS.get(stage)
+    fields = [
+        f
+        for f in spec_differences(old, json.loads(canonical_json(spec)))
+        if sections is None or f.split(".")[0] in sections
+    ]
+    if not fields:
+        return "hash mismatch"
+    return "it differs in " + ", ".join(fields[:4]) + (", …" if len(fields) > 4 else "")
 
 
 def stale_inputs(art: Artifact) -> list[str]:

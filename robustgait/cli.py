@@ -360,7 +360,7 @@ def train_rmpc(
     out_dir: OutOpt = None,
 ):
     """Train the RL-based robust MPC's vertex network on the A1 (PPO; resumable); writes
-    rmpc<p>-seed<s>.h5 and its learning curve. Needs the extra: pip install -e '.[rl]'."""
+    rmpc<p>-seed<s>.h5 and its learning curve. Needs the rl extra: pip install -e '.\\[rl]'."""
     from robustgait.pipeline import default_out_dir
     from robustgait.pipeline import train_rmpc as run_training
 

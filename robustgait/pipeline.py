@@ -368,13 +368,10 @@ def _read_rmpc(spec: GaitSpec, out_dir: Path, p: int, spec_arg: str = "SPEC") ->
     """The weights artifact of ``rmpc<p>`` (seed ``rmpc.seed``), checked against the resolved
     ``spec`` (``[rmpc]``, the gait, MPC, WBC and loop sections) and the schema version."""
     path = rmpc_path(out_dir, p, spec.rmpc.seed)
-    fix = f"run `robustgait train-rmpc {spec_arg} --vertices {p} --seed {spec.rmpc.seed}`"
+    remake = f"robustgait train-rmpc {spec_arg} --vertices {p} --seed {spec.rmpc.seed}"
     if not path.is_file():
-        raise ArtifactError(f"{path}: missing vertex network of rmpc{p}; {fix}")
-    try:
-        return read_artifact(path, "rmpc", spec, spec_arg)
-    except ArtifactError as exc:
-        raise ArtifactError(f"{exc} (the network: {fix})") from None
+        raise ArtifactError(f"{path}: missing vertex network of rmpc{p}; run `{remake}`")
+    return read_artifact(path, "rmpc", spec, spec_arg, remake)
 
 
 def train_rmpc(

@@ -33,7 +33,7 @@ def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, spec):
 def test_spec_hash_mismatch_is_refused(tmp_path, spec):
     p = write_artifact(tmp_path / "gait.h5", "gait", spec, Group(data={"x": np.ones(3)}))
     other = GaitSpec.model_validate({**spec.model_dump(), "gait": {"speed_mps": 0.3}})
-    with pytest.raises(ArtifactError, match="different spec"):
+    with pytest.raises(ArtifactError, match=r"different spec \(it differs in .*gait.speed_mps"):
         read_artifact(p, "gait", other)
 
 

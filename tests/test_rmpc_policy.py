@@ -159,10 +159,11 @@ def test_weights_artifact_is_checked(tmp_path, orbit, monkeypatch) -> None:
     with pytest.raises(ArtifactError, match="rmpc2.*train-rmpc"):
         read_upstream(spec, tmp_path, ("rmpc2",))  # missing
     other = load_spec(PAPER_SPEC, overrides=["rmpc.d_max=[1, 1, 1, 1, 1, 1]"])
-    with pytest.raises(ArtifactError, match="different spec.*train-rmpc"):
+    with pytest.raises(ArtifactError, match=r"different spec \(it differs in rmpc.d_max\).*"
+                       r"`robustgait train-rmpc \S+ --vertices 3 --seed 0`$"):
         read_upstream(other, tmp_path, ("rmpc3",))
     wbc = load_spec(PAPER_SPEC, overrides=["wbc.gamma_f=1e6"])  # trained with another WBC
-    with pytest.raises(ArtifactError, match="different spec"):
+    with pytest.raises(ArtifactError, match=r"differs in wbc.gamma_f\)"):
         read_upstream(wbc, tmp_path, ("rmpc3",))
     # a validate setting does not touch the network's hash
     read_upstream(load_spec(PAPER_SPEC, overrides=["validate.v_max_N=30"]), tmp_path, ("rmpc3",))
