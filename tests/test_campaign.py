@@ -297,14 +297,16 @@ def test_a_folder_of_another_campaign_is_refused(tmp_path) -> None:
 
 
 # ----------------------------------------------------------------------------- A1
-def test_a1_terrain_campaign_records_distance(pipeline) -> None:
+def test_a1_terrain_campaign_records_distance(pipeline, tmp_path) -> None:
     """A tiny terrain campaign on the full-order robot: it runs length / speed seconds."""
     length = 0.75  # m: 1.5 s at 0.5 m/s
-    r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "terrain", "--trials", "1",
+    out = tmp_path / "art"  # a copy: the session's pipeline folder stays free of campaigns
+    shutil.copytree(pipeline, out, ignore=shutil.ignore_patterns("validate"))
+    r = _cli("--out", str(out), "--plant", "a1", "--scenario", "terrain", "--trials", "1",
              "--controller", "normal", "--workers", "1",
              "--set", f"scenarios.terrain.terrain_length_m={length}")  # fmt: skip
     assert r.exit_code == 0, r.output
-    with h5py.File(pipeline / "validate" / "a1-terrain-trials.h5") as h:
+    with h5py.File(out / "validate" / "a1-terrain-trials.h5") as h:
         assert h.attrs["magnitude_field"] == "terrain_block_height_m"
         g = h["normal"]
         assert g["simulated_s"][0] == pytest.approx(length / 0.5, abs=2e-3)

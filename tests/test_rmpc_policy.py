@@ -186,7 +186,8 @@ class _Gait:
 
 def test_training_smoke_writes_weights_and_resumes(pipeline, tmp_path) -> None:
     out = tmp_path / "art"
-    shutil.copytree(pipeline, out)
+    # the upstream artifacts only: other tests leave campaigns of other specs in validate/
+    shutil.copytree(pipeline, out, ignore=shutil.ignore_patterns("validate"))
     sets = [
         "--set", "rmpc.n_envs=1", "--set", "rmpc.n_steps=64", "--set", "rmpc.batch_size=32",
         "--set", "rmpc.episode_s=0.25", "--set", "rmpc.terrain_length_m=3",
@@ -226,7 +227,8 @@ def test_a1_campaign_runs_the_rmpc_and_reruns_it_for_new_weights(pipeline, tmp_p
     lists the weights file as an input, and a retrained network's records run again while the
     normal MPC's are kept."""
     out = tmp_path / "art"
-    shutil.copytree(pipeline, out)
+    # the upstream artifacts only: other tests leave campaigns of other specs in validate/
+    shutil.copytree(pipeline, out, ignore=shutil.ignore_patterns("validate"))
     spec = load_spec(PAPER_SPEC)
     Z = artifacts.load(out / "gait.h5")["z_aug"]
     args = ["validate", str(PAPER_SPEC), "--out", str(out), "--plant", "a1", "--scenario",
