@@ -31,7 +31,14 @@ import numpy as np
 from robustgait import __version__
 from robustgait.errors import UserError
 from robustgait.files import write_atomic
-from robustgait.spec import STAGE_SECTIONS, GaitSpec, canonical_json, spec_differences, spec_sha256
+from robustgait.spec import (
+    STAGE_SECTIONS,
+    GaitSpec,
+    canonical_json,
+    first_names,
+    spec_differences,
+    spec_sha256,
+)
 
 SCHEMA_VERSIONS: dict[str, int] = {
     "tune": 2,  # 2: force rows (force_sq)
@@ -260,7 +267,7 @@ def _differing(attrs: dict, spec: GaitSpec, stage: str) -> str:
     ]
     if not fields:
         return "hash mismatch"
-    return "it differs in " + ", ".join(fields[:4]) + (", …" if len(fields) > 4 else "")
+    return f"it differs in {first_names(fields)}"
 
 
 def stale_inputs(art: Artifact) -> list[str]:

@@ -34,7 +34,7 @@ from robustgait.assemble import apply_design
 from robustgait.control.robust_law import RobustLaw
 from robustgait.files import write_text_atomic
 from robustgait.plots.validation import validation_plots
-from robustgait.spec import GaitSpec, canonical_json, spec_differences, spec_sha256
+from robustgait.spec import GaitSpec, canonical_json, first_names, spec_differences, spec_sha256
 from robustgait.stages import floquet, gait, linearize, synth, tune
 from robustgait.stages import validate as validate_stage
 from robustgait.validation.campaign import OWN_MODEL, Calibration
@@ -313,9 +313,8 @@ def check_overwrite(path: Path, spec: GaitSpec, request: ValidateRequest, files)
     if ran and ran != sorted(request.controllers):
         diffs.append(f"--controller ({','.join(ran)} before)")
     if diffs:
-        more = f" and {len(diffs) - 4} more" if len(diffs) > 4 else ""
         raise OverwriteError(
-            f"{path} holds a run with other inputs ({', '.join(diffs[:4])}{more}); pass --force "
+            f"{path} holds a run with other inputs ({first_names(diffs)}); pass --force "
             "to replace it, or move it away first to keep it"
         )
 
@@ -369,8 +368,6 @@ def _read_rmpc(spec: GaitSpec, out_dir: Path, p: int, spec_arg: str = "SPEC") ->
     ``spec`` (``[rmpc]``, the gait, MPC, WBC and loop sections) and the schema version."""
     path = rmpc_path(out_dir, p, spec.rmpc.seed)
     remake = f"robustgait train-rmpc {spec_arg} --vertices {p} --seed {spec.rmpc.seed}"
-    if not path.is_file():
-        raise ArtifactError(f"{path}: missing vertex network of rmpc{p}; run `{remake}`")
     return read_artifact(path, "rmpc", spec, spec_arg, remake)
 
 

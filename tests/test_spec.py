@@ -6,7 +6,15 @@ import tomllib
 
 import pytest
 
-from robustgait.spec import GaitSpec, SpecError, canonical_json, load_spec, spec_sha256
+from robustgait.spec import (
+    GaitSpec,
+    SpecError,
+    canonical_json,
+    first_names,
+    load_spec,
+    spec_differences,
+    spec_sha256,
+)
 from tests.conftest import ROOT
 
 
@@ -79,3 +87,13 @@ def test_non_finite_numbers_in_the_toml_file_are_refused(tmp_path):
     path.write_text('name = "inf"\n[scenarios.push]\nkind = "push"\npeak_N = inf\n')
     with pytest.raises(SpecError, match="'scenarios.push.peak_N' is inf"):
         load_spec(path)
+
+
+def test_differences_are_named_field_by_field_and_listed_in_one_line() -> None:
+    """The refusals of stale artifacts, campaign folders and overwrites name what differs."""
+    a = {"gait": {"speed_mps": 0.5, "period_samples": 60}, "mpc": {"Q": [1, 2]}}
+    b = {"gait": {"speed_mps": 0.3, "period_samples": 60}, "mpc": {"Q": [1, 3]}, "tune": {}}
+    assert spec_differences(a, b) == ["gait.speed_mps", "mpc.Q", "tune"]
+    assert spec_differences(a, a) == []
+    assert first_names(["a", "b"]) == "a, b"
+    assert first_names(list("abcdef")) == "a, b, c, d and 2 more"

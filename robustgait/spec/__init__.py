@@ -14,6 +14,7 @@ from robustgait.spec.load import (
     STAGE_SECTIONS,
     apply_overrides,
     canonical_json,
+    first_names,
     load_spec,
     spec_differences,
     spec_sha256,
@@ -26,6 +27,6 @@ from robustgait.spec.tune import Tune
 __all__ = [
     "LEG_NAMES", "MPC", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet", "Gait",
     "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth", "Tune",
-    "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "load_spec",
+    "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "first_names", "load_spec",
     "spec_differences", "spec_sha256",
 ]

@@ -109,6 +109,12 @@ def spec_sha256(spec: GaitSpec, stage: str | None = None) -> str:
     return hashlib.sha256(canonical_json(spec, stage).encode()).hexdigest()
 
 
+def first_names(names: list[str], limit: int = 4) -> str:
+    """``names`` for a one-line message: the first ``limit``, then how many more."""
+    more = f" and {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(names[:limit]) + more
+
+
 def spec_differences(old: Any, new: Any, prefix: str = "") -> list[str]:
     """Dotted names of the fields whose values differ between two spec dumps (the dicts of
     ``json.loads(canonical_json(spec))``), e.g. ``['scenarios.push.peak_N', 'synth.W_v']``;

@@ -32,7 +32,7 @@ from typing import Any
 
 from robustgait.errors import UserError
 from robustgait.files import write_text_atomic
-from robustgait.spec import spec_differences
+from robustgait.spec import first_names, spec_differences
 from robustgait.validation.runner import TrialRecord
 
 __all__ = ["CampaignMismatch", "RecordStore"]
@@ -100,8 +100,7 @@ class RecordStore:
         if "spec_sha256" in diff and "spec" in old and "spec" in new:
             named = spec_differences(old["spec"], new["spec"])
             if named:
-                more = f" and {len(named) - 4} more" if len(named) > 4 else ""
-                fields[fields.index("spec_sha256")] = f"spec ({', '.join(named[:4])}{more})"
+                fields[fields.index("spec_sha256")] = f"spec ({first_names(named)})"
         n = len(list(self.records_dir.glob("*.json")))
         copy = f"copy {', '.join(inputs)} into it" if inputs else "copy the upstream artifacts"
         return (
