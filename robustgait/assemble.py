@@ -177,7 +177,7 @@ EVALUATION_VERSION = 2  # 2: the force rows
 
 
 #: ``[tune]`` fields that steer the search but do not change what an evaluation computes.
-_SEARCH_ONLY = ("search", "references", "max_evaluations", *VARIABLES)
+_SEARCH_ONLY = ("search", "references", "max_evaluations", "fixed", *VARIABLES)
 
 
 def tune_search(spec: GaitSpec) -> SearchSettings:
@@ -188,6 +188,7 @@ def tune_search(spec: GaitSpec) -> SearchSettings:
         bounds={v: tuple(getattr(t, v)) for v in VARIABLES},
         steps={v: (0.02 if v == "raibert_gain_s" else 0.5) for v in VARIABLES},
         xatol=0.01,
+        fixed=tuple(t.fixed),
     )
 
 

@@ -97,3 +97,12 @@ def test_differences_are_named_field_by_field_and_listed_in_one_line() -> None:
     assert spec_differences(a, a) == []
     assert first_names(["a", "b"]) == "a, b"
     assert first_names(list("abcdef")) == "a, b, c, d and 2 more"
+
+
+def test_tune_fixed_names_a_search_variable_once():
+    path = ROOT / "gaits" / "trot_0p5.toml"
+    assert load_spec(path).tune.fixed == ["raibert_gain_s"]  # the shipped specs hold k_v
+    with pytest.raises(SpecError, match="tune.fixed.0"):
+        load_spec(path, ['tune.fixed=["q_v"]'])
+    with pytest.raises(SpecError, match="twice"):
+        load_spec(path, ['tune.fixed=["raibert_gain_s","raibert_gain_s"]'])

@@ -109,6 +109,35 @@ def test_apply_design_round_trips_and_keys_depend_on_the_design() -> None:
     assert tune_norm(s).correlation == pytest.approx(np.exp(-s.gait.dt_s / 0.5))
 
 
+def test_search_holds_the_fixed_variables_at_the_start() -> None:
+    """``tune.fixed`` removes a variable from the simplex: every design the search asks for
+    keeps the start's value of it, while the free ones move to the (synthetic) optimum."""
+    from robustgait.analysis.tune import Constraints, Design, SearchSettings, search
+    from robustgait.analysis.tune.design import VARIABLES
+    from robustgait.analysis.tune.evaluate import Evaluation
+
+    start = Design("absolute", 1e5, 1e4, 1e5, 1e3, 0.03, 0.7)
+    target = {"log10_q_r": 5.5, "log10_q_v": 4.5, "log10_q_att": 5.2, "log10_q_w": 2.5,
+              "raibert_gain_s": 0.08}  # fmt: skip
+
+    def fake(d: Design) -> Evaluation:
+        x = d.vector(VARIABLES)
+        h2 = 1.0 + float(sum((x[i] - target[v]) ** 2 for i, v in enumerate(VARIABLES)))
+        return Evaluation(d, design_key(d, ""), feasible=True, h2=h2)
+
+    settings = SearchSettings(
+        references=("absolute",), max_evaluations=200,
+        bounds={v: ((0.0, 0.12) if v == "raibert_gain_s" else (2.0, 7.0)) for v in VARIABLES},
+        steps={v: (0.02 if v == "raibert_gain_s" else 0.5) for v in VARIABLES},
+        xatol=1e-3, fixed=("raibert_gain_s",),
+    )  # fmt: skip
+    res = search(start, settings, Constraints(0.01, 5.0, 0.9), fake)
+    assert {e.design.raibert_gain_s for e in res.evaluations} == {0.03}
+    assert np.log10(res.best.design.q_v) == pytest.approx(4.5, abs=0.02)
+    free = search(start, replace(settings, fixed=()), Constraints(0.01, 5.0, 0.9), fake)
+    assert free.best.design.raibert_gain_s == pytest.approx(0.08, abs=0.01)
+
+
 def _tune(args: list[str]):
     return CliRunner().invoke(app, ["tune", *args])
 

@@ -33,6 +33,15 @@ class Tune(_Frozen):
     raibert_gain_s: tuple[float, float] = Field(
         (0.0, 0.12), description="bounds of the Raibert velocity gain k_v (s)"
     )
+    fixed: list[
+        Literal["log10_q_r", "log10_q_v", "log10_q_att", "log10_q_w", "raibert_gain_s"]
+    ] = Field(
+        default=[],
+        description="variables held at the spec's value, not searched. The shipped specs hold "
+        "raibert_gain_s: the template places each foothold exactly where Raibert's rule puts "
+        "it, while the A1's swing leg chases a target that moves with the velocity error, so "
+        "the norm over-credits the gain (docs/design.md trap 38)",
+    )
     plant_friction_mu: float = Field(
         0.8, gt=0, description="the plant's foot friction (the A1 model's 0.8)"
     )
@@ -95,6 +104,8 @@ class Tune(_Frozen):
             lo, hi = getattr(self, name)
             if not lo < hi:
                 raise ValueError(f"{name}: lower bound {lo} must be below upper bound {hi}")
+        if len(set(self.fixed)) != len(self.fixed):
+            raise ValueError(f"fixed lists a variable twice: {self.fixed}")
         if self.friction_margin >= self.plant_friction_mu:
             raise ValueError("friction_margin must be below plant_friction_mu")
         return self

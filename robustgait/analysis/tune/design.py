@@ -26,14 +26,15 @@ class Design:
     raibert_gain_s: float  # k_v of Raibert's rule (s)
     friction_mu: float  # the MPC's friction coefficient (inscribed pyramid)
 
-    def free(self) -> tuple[str, ...]:
-        """The variables a search moves: a re-anchored MPC sees no position error, so its
-        ``q_r`` would do nothing and is not searched."""
-        if self.position_reference == "reanchored":
-            return VARIABLES[1:]
-        return VARIABLES
+    def free(self, fixed: tuple[str, ...] = ()) -> tuple[str, ...]:
+        """The variables a search moves: all of :data:`VARIABLES` but ``fixed`` (held at the
+        spec's value); a re-anchored MPC sees no position error, so its ``q_r`` would do
+        nothing and is not searched either."""
+        skip = set(fixed) | ({"log10_q_r"} if self.position_reference == "reanchored" else set())
+        return tuple(v for v in VARIABLES if v not in skip)
 
-    def vector(self) -> np.ndarray:
+    def vector(self, names: tuple[str, ...] | None = None) -> np.ndarray:
+        """The search vector of ``names`` (default :meth:`free`)."""
         vals = {
             "log10_q_r": np.log10(self.q_r),
             "log10_q_v": np.log10(self.q_v),
@@ -41,13 +42,14 @@ class Design:
             "log10_q_w": np.log10(self.q_w),
             "raibert_gain_s": self.raibert_gain_s,
         }
-        return np.array([vals[v] for v in self.free()])
+        return np.array([vals[v] for v in (self.free() if names is None else names)])
 
-    def with_vector(self, x: np.ndarray) -> Design:
-        """The design at search vector ``x`` (rounded to 6 significant digits, so that equal
-        designs hash equally)."""
+    def with_vector(self, x: np.ndarray, names: tuple[str, ...] | None = None) -> Design:
+        """The design at search vector ``x`` over ``names`` (default :meth:`free`), rounded to
+        6 significant digits, so that equal designs hash equally."""
         upd: dict[str, float] = {}
-        for name, val in zip(self.free(), np.asarray(x, dtype=float), strict=True):
+        names = self.free() if names is None else names
+        for name, val in zip(names, np.asarray(x, dtype=float), strict=True):
             if name.startswith("log10_"):
                 upd[name.removeprefix("log10_")] = float(f"{10.0**val:.6g}")
             else:

@@ -27,6 +27,7 @@ class SearchSettings:
     bounds: dict[str, tuple[float, float]]  # per entry of VARIABLES
     steps: dict[str, float]  # the initial simplex's edge per variable
     xatol: float  # Nelder-Mead's tolerance on the (log10) vector
+    fixed: tuple[str, ...] = ()  # entries of VARIABLES held at the start's value
 
 
 @dataclass(frozen=True)
@@ -65,16 +66,16 @@ def search(
     starts: list[Evaluation] = []
     for ref in s.references:
         d0 = replace(start, position_reference=ref)
-        names = d0.free()
+        names = d0.free(s.fixed)
         lo = np.array([s.bounds[n][0] for n in names])
         hi = np.array([s.bounds[n][1] for n in names])
-        x0 = np.clip(d0.vector(), lo, hi)
-        d0 = d0.with_vector(x0)
+        x0 = np.clip(d0.vector(names), lo, hi)
+        d0 = d0.with_vector(x0, names)
         count = 0
 
-        def fun(x: np.ndarray, d0: Design = d0, ref: str = ref, lo=lo, hi=hi) -> float:
+        def fun(x: np.ndarray, d0: Design = d0, ref: str = ref, lo=lo, hi=hi, names=names) -> float:
             nonlocal count
-            e = evaluate(d0.with_vector(np.clip(x, lo, hi)))
+            e = evaluate(d0.with_vector(np.clip(x, lo, hi), names))
             evaluations.append(e)
             count += 1
             tag = "feasible" if e.feasible else (e.reason.split(";")[0] or "infeasible")
@@ -83,7 +84,7 @@ def search(
 
         first = fun(x0)
         starts.append(evaluations[-1])
-        if s.max_evaluations > 1 and first < 1e3:
+        if s.max_evaluations > 1 and first < 1e3 and names:
             minimize(
                 fun,
                 x0,
