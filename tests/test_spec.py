@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 
 import pytest
@@ -106,3 +107,13 @@ def test_tune_fixed_names_a_search_variable_once():
         load_spec(path, ['tune.fixed=["q_v"]'])
     with pytest.raises(SpecError, match="twice"):
         load_spec(path, ['tune.fixed=["raibert_gain_s","raibert_gain_s"]'])
+
+
+def test_an_empty_tune_fixed_leaves_the_hash_as_it_was():
+    """Specs that hold nothing (the paper's) keep the hash they had before ``tune.fixed``
+    existed, so their artifacts and campaign records stay valid."""
+    paper = load_spec(ROOT / "gaits" / "paper" / "trot_0p5.toml")
+    assert '"fixed"' not in canonical_json(paper)
+    tuned = load_spec(ROOT / "gaits" / "trot_0p5.toml")
+    assert '"fixed":["raibert_gain_s"]' in canonical_json(tuned)
+    assert GaitSpec.model_validate(json.loads(canonical_json(paper))) == paper
