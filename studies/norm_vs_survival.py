@@ -48,6 +48,8 @@ DESIGNS: dict[str, list[str]] = {
     "tuned_64": [q(3.33e6, 5.16e5, 2.81e6, 217), "gait.raibert_gain_s=0.0", *TUNED],
     # chosen by the tune stage once the output had its force rows (measured after the fit)
     "tuned": [q(4.18e5, 3.43e4, 1.92e5, 395), "gait.raibert_gain_s=0.0745", *TUNED],
+    # chosen with k_v held at 0.03 s (tune.fixed, docs/design.md trap 38): the shipped design
+    "tuned_kv_fixed": [q(4.182e5, 4.346e4, 2.61e5, 780.2), *TUNED],
 }
 #: Designs measured before the output had force rows (the fit of the force budgets); the
 #: others are out of sample.
