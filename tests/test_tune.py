@@ -277,3 +277,23 @@ def test_synth_records_the_survival_norms_and_the_best_correction(pipeline: Path
             assert np.isfinite(h[norm].attrs["survival_h2"])
     with h5py.File(pipeline / "tune.h5") as h:  # the same norm as the tune stage's
         assert open_ == pytest.approx(h.attrs["chosen_h2"], rel=1e-9)
+
+
+def test_the_least_norm_correction_is_a_controller_applied_as_certified(pipeline, spec) -> None:
+    """``h2_periodic`` applies synth.h5/periodic_bound's K exactly as the LMI gains are
+    applied: the spectral radius of the loop read off the RobustLaw is the one synth recorded
+    for that gain, and it is a campaign controller."""
+    from robustgait.analysis.certify.applied import applied_spectral_radius
+    from robustgait.artifacts import read_artifact
+    from robustgait.pipeline import load_laws
+    from robustgait.validation.laws import CONTROLLERS
+
+    assert "h2_periodic" in CONTROLLERS
+    laws, _ = load_laws(spec, pipeline, ("normal", "h2_periodic"))
+    lin = read_artifact(pipeline / "linearize.h5", "linearize", spec)
+    with h5py.File(pipeline / "synth.h5") as h:
+        K, rho = h["periodic_bound/K"][()], h["periodic_bound"].attrs["rho"]
+    law = laws["h2_periodic"]
+    assert law.name == "h2_periodic" and np.array_equal(law.K, K) and np.abs(K).max() > 0
+    applied = applied_spectral_radius(law, lin["A_cl"], lin["B"], invariant=False)
+    assert applied == pytest.approx(rho, rel=1e-6)

@@ -14,7 +14,10 @@ from robustgait.files import write_atomic  # noqa: E402
 __all__ = ["COLORS", "controller_color", "plt", "save"]
 
 #: One color per controller in every figure.
-COLORS = {"normal": "k", "h2": "tab:blue", "hinf": "tab:red", "damper": "tab:green"}
+COLORS = {
+    "normal": "k", "h2": "tab:blue", "hinf": "tab:red", "damper": "tab:green",
+    "h2_periodic": "tab:cyan",
+}  # fmt: skip
 
 
 def controller_color(name: str) -> str:

@@ -1,5 +1,11 @@
 """The controllers of a validation: the normal MPC, the two synthesized robust laws (eq. 22)
-from the artifacts, and a hand-made baseline.
+from the artifacts, the correction of least periodic H2 norm to the survival output, and a
+hand-made baseline.
+
+``h2_periodic`` is the gain ``synth.h5/periodic_bound`` (``analysis/periodic_gain.py``): the
+constant K of v = K Lambda_inv_k dz that minimizes the tune stage's certified periodic H2 norm
+(w -> survival output) of the closed loop, the correction redesigned on the tuned MPC. It is
+applied exactly as the LMI gains are.
 
 ``damper`` is the obvious alternative a synthesis must beat: a horizontal force
 ``-d (rdot - rdot*_k)`` on the COM (``validate.damper_Ns_per_m``), split equally over the
@@ -21,11 +27,14 @@ from robustgait.spec import GaitSpec
 
 RMPC_CONTROLLERS = {"rmpc2": 2, "rmpc3": 3}
 """The RL-based robust MPC with 2 and 3 learned vertices: controller name -> p."""
-CONTROLLERS = ("normal", "h2", "hinf", "damper", *RMPC_CONTROLLERS)
+PERIODIC = "h2_periodic"
+CONTROLLERS = ("normal", "h2", "hinf", "damper", PERIODIC, *RMPC_CONTROLLERS)
 #: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
 #: need ``robustgait train-rmpc`` first and are named explicitly).
 ALL = ("normal", "h2", "hinf", "damper")
 SYNTHESIZED = ("h2", "hinf")
+#: Controller -> the synth.h5 group holding its gain K.
+SYNTH_GAINS = {"h2": "h2", "hinf": "hinf", PERIODIC: "periodic_bound"}
 #: Stance legs that share the damper's force (a trot has two on the ground at every sample).
 STANCE_LEGS = 2
 
@@ -41,7 +50,7 @@ def damper_gain(n: int, d_Ns_per_m: float) -> np.ndarray:
 def upstream_stages(controllers: tuple[str, ...]) -> tuple[str, ...]:
     """The artifacts the laws of ``controllers`` are built from (``rmpc2``, ``rmpc3``: their
     weights artifacts, :func:`robustgait.pipeline.read_upstream` finds them)."""
-    synthesized = any(c in SYNTHESIZED for c in controllers)
+    synthesized = any(c in SYNTH_GAINS for c in controllers)
     base = ("gait", "floquet", "synth") if synthesized else ("gait",)
     return base + tuple(c for c in RMPC_CONTROLLERS if c in controllers)
 
@@ -77,7 +86,7 @@ def laws_from_artifacts(
         S = fl["S"]
         n = S.shape[1]
         laws[c] = RobustLaw(
-            K=syn.group(c).data["K"],
+            K=syn.group(SYNTH_GAINS[c]).data["K"],
             Lambda_inv=fl["Lambda_inv"],
             S=None if S.shape[0] == n and np.allclose(S, np.eye(n)) else S,
             Z_star=Z[:, :n],
