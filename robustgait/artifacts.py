@@ -45,8 +45,9 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "gait": 3,  # 2: drift_m (relative periodic orbit); 3: tune.h5 upstream
     "linearize": 1,
     "floquet": 2,  # 2: S, the coordinates of the robust law (translation-invariant or full)
-    "synth": 3,  # 2: S, sector_min, stagewise norms on the synthesized output; 3: the flags
-    # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds)
+    "synth": 4,  # 2: S, sector_min, stagewise norms on the synthesized output; 3: the flags
+    # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds);
+    # 4: periodic_foothold (the touchdown offset as a second input)
     "rmpc": 1,  # the vertex network of the RL-based robust MPC (rmpc2.h5, rmpc3.h5)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }

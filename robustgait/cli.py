@@ -186,7 +186,8 @@ def validate(
         str,
         typer.Option(
             "--controller",
-            help="normal, h2, hinf, damper, h2_periodic (the least-norm correction), rmpc2, rmpc3 "
+            help="normal, h2, hinf, damper, h2_periodic (the least-norm correction), h2_foothold "
+            "(it, with a touchdown offset as a second input), rmpc2, rmpc3 "
             "(after train-rmpc), a comma-separated "
             "list, or all (the first four)",
         ),

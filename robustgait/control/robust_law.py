@@ -86,6 +86,10 @@ class RobustLaw:
     #: With a network, the controller is the RL-based robust MPC (:mod:`~robustgait.control.
     #: vertex_policy`) in place of the normal MPC; its own term K is then zero.
     rmpc: VertexNetwork | None = None
+    #: The foothold channel (:mod:`robustgait.analysis.foothold_channel`): (M, 4, n_law), the
+    #: touchdown offset of the landing pair predicted from the error at each sample; None: none.
+    foothold: np.ndarray | None = None
+    foothold_max_m: float | None = None  # each offset component clipped to this (m)
 
     @property
     def M(self) -> int:
@@ -108,6 +112,18 @@ class RobustLaw:
             dz = dz.copy()
             dz[0:3] = 0.0
         return dz if self.S is None else self.S @ dz
+
+    def touchdown_offset(self, k: int, z: np.ndarray) -> np.ndarray:
+        """(2, 2): the (x, y) offset added to Raibert's footholds of the pair that lands at
+        the next touchdown (front leg first), ``foothold_k S (z - z*_k)`` with each component
+        clipped to ``foothold_max_m`` (the reach it may use); zeros without a foothold channel.
+        The template applies it at the sample before touchdown, the A1 at every re-plan."""
+        if self.foothold is None:
+            return np.zeros((2, 2))
+        dp = self.foothold[k % self.M] @ self.error(k, z)
+        if self.foothold_max_m is not None:
+            dp = np.clip(dp, -self.foothold_max_m, self.foothold_max_m)
+        return dp.reshape(2, 2)
 
     def raw(self, k: int, z: np.ndarray) -> np.ndarray:
         """K Lambda_inv_k S (z - z*_k) before the stance mask and the size limit."""

@@ -73,8 +73,12 @@ class TemplateLoop:
             feet[leg, 0:2] = z[NX + 2 * s : NX + 2 * s + 2]
         return feet
 
-    def advance(self, k: int, z: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """Plant step, shift with the reference, and foothold choice at touchdown."""
+    def advance(
+        self, k: int, z: np.ndarray, u: np.ndarray, w: np.ndarray, dp: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Plant step, shift with the reference, and foothold choice at touchdown; ``dp``
+        (2, 2), when given, is added to the new footholds (the foothold channel of
+        :mod:`robustgait.analysis.foothold_channel`; ignored unless k + 1 is a touchdown)."""
         x = self._plant(
             self.params, z[:NX], u, w, self.feet_world(k, z), self.sched.dt_s, self.substeps
         )
@@ -83,6 +87,8 @@ class TemplateLoop:
         x[0] = x[0] - shift
         if self.sched.is_touchdown(k + 1):
             p = self.footholds(k + 1, x).reshape(-1)
+            if dp is not None:
+                p = p + dp.reshape(-1)
         else:
             p = z[NX:].copy()
             p[0::2] = p[0::2] - shift

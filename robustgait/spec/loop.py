@@ -47,6 +47,12 @@ class Validate(_Frozen):
         "rdot*_k) on the COM (N per m/s), split over the stance legs, with the same size "
         "limit v_max_N; what a hand-made term does without any synthesis",
     )
+    foothold_max_m: float = Field(
+        0.05,
+        gt=0,
+        description="h2_foothold: each component of the touchdown offset is clipped to this "
+        "(m), a half of the 0.1 m reach budget of the survival output",
+    )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
 
     @model_validator(mode="before")

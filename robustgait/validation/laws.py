@@ -2,6 +2,10 @@
 from the artifacts, the correction of least periodic H2 norm to the survival output, and a
 hand-made baseline.
 
+``h2_foothold`` adds the foothold as a second input (``synth.h5/periodic_foothold``,
+``analysis/foothold_channel.py``): a touchdown offset on Raibert's footholds beside the force
+term, both of least periodic H2 norm to the same output.
+
 ``h2_periodic`` is the gain ``synth.h5/periodic_bound`` (``analysis/periodic_gain.py``): the
 constant K of v = K Lambda_inv_k dz that minimizes the tune stage's certified periodic H2 norm
 (w -> survival output) of the closed loop, the correction redesigned on the tuned MPC. It is
@@ -28,13 +32,17 @@ from robustgait.spec import GaitSpec
 RMPC_CONTROLLERS = {"rmpc2": 2, "rmpc3": 3}
 """The RL-based robust MPC with 2 and 3 learned vertices: controller name -> p."""
 PERIODIC = "h2_periodic"
-CONTROLLERS = ("normal", "h2", "hinf", "damper", PERIODIC, *RMPC_CONTROLLERS)
+#: The force term and a touchdown offset of least periodic H2 norm (``synth.h5/periodic_foothold``).
+FOOTHOLD = "h2_foothold"
+CONTROLLERS = ("normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, *RMPC_CONTROLLERS)
 #: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
 #: need ``robustgait train-rmpc`` first and are named explicitly).
 ALL = ("normal", "h2", "hinf", "damper")
 SYNTHESIZED = ("h2", "hinf")
 #: Controller -> the synth.h5 group holding its gain K.
-SYNTH_GAINS = {"h2": "h2", "hinf": "hinf", PERIODIC: "periodic_bound"}
+SYNTH_GAINS = {
+    "h2": "h2", "hinf": "hinf", PERIODIC: "periodic_bound", FOOTHOLD: "periodic_foothold"
+}
 #: Stance legs that share the damper's force (a trot has two on the ground at every sample).
 STANCE_LEGS = 2
 
@@ -85,8 +93,9 @@ def laws_from_artifacts(
         fl, syn = arts["floquet"], arts["synth"]
         S = fl["S"]
         n = S.shape[1]
+        gains = syn.group(SYNTH_GAINS[c]).data
         laws[c] = RobustLaw(
-            K=syn.group(SYNTH_GAINS[c]).data["K"],
+            K=gains["K"],
             Lambda_inv=fl["Lambda_inv"],
             S=None if S.shape[0] == n and np.allclose(S, np.eye(n)) else S,
             Z_star=Z[:, :n],
@@ -94,6 +103,8 @@ def laws_from_artifacts(
             position_feedback=spec.validation.position_feedback,
             name=c,
             v_max_N=spec.validation.v_max_N,
+            foothold=gains.get("predictor") if c == FOOTHOLD else None,
+            foothold_max_m=spec.validation.foothold_max_m if c == FOOTHOLD else None,
         )
     return laws
 

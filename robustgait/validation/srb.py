@@ -102,7 +102,10 @@ def run_srb_trial(
             outcome, last = Outcome(False, i * dt, f"MPC QP failed: {exc}"), i
             break
         U[i], V[i], W[i] = u, v, w
-        Z[i + 1] = loop.advance(k, z, u, w)
+        dp = None
+        if law.foothold is not None and loop.sched.is_touchdown(k + 1):
+            dp = law.touchdown_offset(k, z)
+        Z[i + 1] = loop.advance(k, z, u, w, dp)
         reason = check_failure(loop, spec, (i + 1) % M, Z[i + 1])
         if reason:
             outcome, last = Outcome(False, (i + 1) * dt, reason), i + 1

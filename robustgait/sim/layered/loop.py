@@ -43,7 +43,12 @@ from robustgait.control.wbc import WBCParams, WBCStatus, WBCTargets, WholeBodyCo
 from robustgait.sim.base_plan import BasePlan, orbit_plan, reference_plan, srb_prediction_plan
 from robustgait.sim.disturbances import Disturbance, NoForce
 from robustgait.sim.layered.config import LayeredConfig, LayeredConfigError, LoopSettings
-from robustgait.sim.layered.swing_legs import SwingLeg, replan_touchdowns, update_swing_legs
+from robustgait.sim.layered.swing_legs import (
+    SwingLeg,
+    offset_touchdowns,
+    replan_touchdowns,
+    update_swing_legs,
+)
 from robustgait.sim.measure import SRBMeasure
 from robustgait.sim.timing import LoopStats, LoopTimer
 
@@ -246,6 +251,9 @@ class LayeredLoop:
         r_abs = np.array([r0, r1, x2])  # x[0:3] with r_ref added back
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
         replan_touchdowns(self.swing, self.params, sched, t_s, (r0, r1), (v0, v1), psi, p_z)
+        if self.law.foothold is not None and self.swing:  # the foothold channel, ramped as v
+            dp = self.law.touchdown_offset(k, z[: self.law.n]) * self.law_weight(t_s)
+            offset_touchdowns(self.swing, sched.stance_legs(k + sched.half), dp)
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
         self.contact, self.f_des, self.v, self.x, self.z = contact, f_des, v, x, z

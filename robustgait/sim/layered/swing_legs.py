@@ -17,7 +17,7 @@ import numpy as np
 from robustgait.model.schedule import TrotSchedule, raibert_foothold_xy
 from robustgait.model.srb import SRBParams
 
-__all__ = ["SwingLeg", "replan_touchdowns", "update_swing_legs"]
+__all__ = ["SwingLeg", "offset_touchdowns", "replan_touchdowns", "update_swing_legs"]
 
 
 @dataclass
@@ -75,3 +75,13 @@ def replan_touchdowns(
         )
         sw.p1_l = [xy[0], xy[1], p_z]
         sw.p1 = np.array(sw.p1_l)
+
+
+def offset_touchdowns(swing: dict[int, SwingLeg], legs: tuple[int, int], dp: np.ndarray) -> None:
+    """Add the foothold channel's offset ``dp`` (2, 2) to the planned touchdown points of the
+    landing pair ``legs`` (front leg first), after :func:`replan_touchdowns` (in place)."""
+    for s, leg in enumerate(legs):
+        sw = swing.get(leg)
+        if sw is not None:
+            sw.p1_l = [sw.p1_l[0] + float(dp[s, 0]), sw.p1_l[1] + float(dp[s, 1]), sw.p1_l[2]]
+            sw.p1 = np.array(sw.p1_l)
