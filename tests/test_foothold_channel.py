@@ -52,14 +52,13 @@ def test_predictor_is_the_offset_the_linear_loop_reaches_at_touchdown() -> None:
     assert [touchdown_sample(j, half) for j in range(M)] == [3, 3, 3, 3, 7, 7, 7, 7]
 
 
-def _designed_loop(lin, fl, K_v, K_p) -> np.ndarray:
+def _designed_loop(lin, fl, K_v, predictor) -> np.ndarray:
+    """A_k + B_k K_v Lambda_inv_k + B^p_k predictor_k (B^p is nonzero only before touchdown)."""
     A, B = lin["A_cl"], lin["B"]
     M = A.shape[0]
     Li = fl["Lambda_inv"][:M]
     Bp = touchdown_input(M, M // 2)
-    return np.stack(
-        [A[k] + B[k] @ K_v @ Li[k] + Bp[k] @ K_p @ Li[k] for k in range(M)]
-    )
+    return np.stack([A[k] + B[k] @ K_v @ Li[k] + Bp[k] @ predictor[k] for k in range(M)])
 
 
 def test_h2_foothold_in_the_template_is_the_loop_it_was_designed_for(pipeline, spec) -> None:
@@ -78,10 +77,11 @@ def test_h2_foothold_in_the_template_is_the_loop_it_was_designed_for(pipeline, s
     fl = read_artifact(pipeline / "floquet.h5", "floquet", spec)
     with h5py.File(pipeline / "synth.h5") as h:
         g = h["periodic_foothold"]
-        K_v, K_p, rho = g["K"][()], g["K_p"][()], g.attrs["rho"]
+        K_v, K_p, P, rho = g["K"][()], g["K_p"][()], g["predictor"][()], g.attrs["rho"]
         assert g.attrs["certified"] and g.attrs["survival_h2"] < h.attrs["survival_h2_normal"]
-    assert np.abs(K_p).max() > 0 and law.foothold is not None
-    designed = spectral_radius(periodic_product(_designed_loop(lin, fl, K_v, K_p)))
+        assert g.attrs["coordinates"] == spec.synth.foothold_coordinates == "invariant"
+    assert np.abs(K_p).max() > 0 and np.array_equal(law.foothold, P)
+    designed = spectral_radius(periodic_product(_designed_loop(lin, fl, K_v, P)))
     assert designed == pytest.approx(rho, rel=1e-9)
     M, dt = law.M, spec.gait.dt_s
     scenario = Scenario(kind="none", duration_s=M * dt)
@@ -95,16 +95,55 @@ def test_h2_foothold_in_the_template_is_the_loop_it_was_designed_for(pipeline, s
         cols.append((ends[0] - ends[1]) / (2 * h_fd))
     applied = spectral_radius(np.stack(cols, axis=1))
     assert applied == pytest.approx(designed, rel=1e-4)
-    # the offset at the sample before touchdown is the design's K_p Lambda_inv dz
-    dz = np.zeros(z_star.size)
-    dz[4] = 0.01  # a lateral velocity error (m/s)
-    kt = M // 2 - 1
+
+
+def test_the_invariant_offset_sees_no_absolute_position(pipeline, spec) -> None:
+    """The shipped offset is K_p zeta (invariance.selection, an independent map): moving the
+    COM and both stance footholds together by the same horizontal vector leaves it unchanged,
+    so it is no spring to the absolute reference (trap 22); a lateral velocity error moves it,
+    clipped to validate.foothold_max_m."""
+    from robustgait.model.invariance import selection
+    from robustgait.pipeline import load_laws
+
+    law = load_laws(spec, pipeline, ("h2_foothold",))[0]["h2_foothold"]
+    with h5py.File(pipeline / "synth.h5") as h:
+        K_p = h["periodic_foothold/K_p"][()]
+    kt = law.M // 2 - 1
+    zs = law.Z_star[kt]
+    dz = np.zeros(zs.size)
+    dz[4] = 0.05  # lateral velocity error (m/s)
     np.testing.assert_allclose(
-        law.touchdown_offset(kt, law.Z_star[kt] + dz).reshape(-1),
-        np.clip(K_p @ fl["Lambda_inv"][kt] @ dz, -law.foothold_max_m, law.foothold_max_m),
+        law.touchdown_offset(kt, zs + dz).reshape(-1),
+        np.clip(K_p @ selection(zs.size) @ dz, -law.foothold_max_m, law.foothold_max_m),
         rtol=1e-12,
         atol=1e-15,
     )
+    assert np.abs(law.touchdown_offset(kt, zs + dz)).max() > 1e-4
+    shift = np.zeros(zs.size)
+    shift[[0, 12, 14]], shift[[1, 13, 15]] = 0.3, -0.2
+    for k in (0, kt, law.M - 1):
+        np.testing.assert_allclose(
+            law.touchdown_offset(k, law.Z_star[k] + dz + shift),
+            law.touchdown_offset(k, law.Z_star[k] + dz),
+            atol=1e-12,
+        )
+
+
+def test_a_structured_gain_keeps_its_zeros_and_lowers_the_norm(spec, loop, orbit, exact_lin):
+    """periodic_h2_gain with a mask: the fixed entries stay 0, and K = 0 is still a candidate."""
+    from robustgait.analysis.periodic_gain import periodic_h2_gain
+    from robustgait.analysis.tune.output import force_selection
+    from tests.test_tune import TUNE, _system
+
+    A, E, C = _system(spec, loop, orbit, exact_lin, TUNE)
+    n = A.shape[1]
+    Li = np.stack([np.eye(n)] * A.shape[0])
+    D = force_selection([loop.sched.stance_legs(k) for k in range(loop.M)], TUNE)
+    mask = np.zeros((12, n), dtype=bool)
+    mask[:, 3:5] = True  # forces from the horizontal velocity error only
+    r = periodic_h2_gain(A, exact_lin.B, E * 50.0, C, D, Li, 0.98, maxiter=30, mask=mask)
+    assert np.all(r.K[~mask] == 0.0) and np.abs(r.K[mask]).max() > 0
+    assert r.h2.certified and np.sqrt(r.h2.norm_sq) <= r.h2_open + 1e-12
 
 
 def test_the_a1_swing_legs_land_at_the_offset_raibert_point(pipeline, spec) -> None:

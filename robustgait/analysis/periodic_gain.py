@@ -80,20 +80,30 @@ def periodic_h2_gain(
     Lambda_inv: np.ndarray,
     a: float,
     maxiter: int = 300,
+    mask: np.ndarray | None = None,
 ) -> PeriodicGain:
     """The gain of least periodic H2 norm (module docstring); A (M,n,n), B (M,n,nu),
-    G (M,n,nw) = E diag(w_scale), C (M,nz,n), D (M,nz,nu), Lambda_inv (>= M, m, n)."""
+    G (M,n,nw) = E diag(w_scale), C (M,nz,n), D (M,nz,nu), Lambda_inv (>= M, m, n).
+    ``mask`` (nu, m) bool, when given, frees only those entries of K (the others stay 0):
+    a structured gain, for example two inputs that see different coordinates stacked in
+    Lambda_inv."""
     M = A.shape[0]
     Li = np.asarray(Lambda_inv)[:M]
     nu, m = B.shape[2], Li.shape[1]
+    free = np.ones((nu, m), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+
+    def gain(theta: np.ndarray) -> np.ndarray:
+        K = np.zeros((nu, m))
+        K[free] = theta
+        return K
 
     def fun(theta: np.ndarray) -> tuple[float, np.ndarray]:
-        J, g = cost_and_gradient(theta.reshape(nu, m), A, B, G, C, D, Li, a)
-        return J, g.ravel()
+        J, g = cost_and_gradient(gain(theta), A, B, G, C, D, Li, a)
+        return J, g[free]
 
-    res = minimize(fun, np.zeros(nu * m), jac=True, method="L-BFGS-B",
+    res = minimize(fun, np.zeros(int(free.sum())), jac=True, method="L-BFGS-B",
                    options={"maxiter": maxiter})  # fmt: skip
-    K = res.x.reshape(nu, m)
+    K = gain(res.x)
     h2 = periodic_h2(*_closed(A, B, G, C, D, Li, K, a))
     open_ = periodic_h2(*_closed(A, B, G, C, D, Li, np.zeros_like(K), a))
     return PeriodicGain(K, h2, float(np.sqrt(open_.norm_sq)), int(res.nit), str(res.message))

@@ -163,6 +163,18 @@ class Synth(_Frozen):
         "tilt; all zero (with W_v = 0) reproduces the paper's z = r",
     )
     w_scale_N: Vec3 = Field(default=[50.0, 50.0, 50.0], description="disturbance scaling (N)")
+    foothold_coordinates: Literal["invariant", "floquet"] = Field(
+        "invariant",
+        description="h2_foothold: the touchdown offset sees the translation-invariant "
+        "coordinates (heights, velocities, attitude, rates, footholds relative to the COM) at "
+        "every re-plan, or the Floquet coordinates of eq. (22) through the touchdown predictor",
+    )
+    foothold_budget_m: float | None = Field(
+        0.04,
+        gt=0,
+        description="h2_foothold: rms budget of the touchdown offset in the survival output "
+        "(m, Bryson's rule); unset: only the reach rows price it",
+    )
     output: Literal["paper", "survival"] = Field(
         "paper",
         description="paper: z = r (plus the W_x rows), eq. (9)'s C; survival: the tune stage's "

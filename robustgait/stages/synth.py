@@ -30,8 +30,8 @@ from collections.abc import Callable
 import numpy as np
 
 from robustgait.analysis.certify import certify, closed_loop_multipliers
-from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
-from robustgait.analysis.foothold_channel import FootholdDesign, foothold_design
+from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, shaped
+from robustgait.analysis.foothold_channel import FootholdDesign, applied_loop, foothold_design
 from robustgait.analysis.jacobians import input_jacobians
 from robustgait.analysis.lmi import SynthesisResult, synthesize
 from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
@@ -126,30 +126,42 @@ def survival_norms(
     return out, periodic_h2_gain(A, B, G, C, D, Li, norm.correlation)
 
 
-def foothold_group(spec: GaitSpec, A, B, E, C, D, Lambda_inv, S) -> tuple[Group, FootholdDesign]:
+def foothold_group(
+    spec: GaitSpec, A, B, E, C, D, Lambda_inv, S
+) -> tuple[Group, FootholdDesign, PeriodicH2]:
     """``periodic_foothold``: the force term and the touchdown offset of least periodic H2
     norm to the same survival output (:mod:`robustgait.analysis.foothold_channel`)."""
     norm = tune_norm(spec)
     G = E * np.asarray(norm.w_scale_N)[None, None, :]
     half = spec.gait.period_samples // 2
-    fd = foothold_design(A, B, G, C, D, Lambda_inv, norm.correlation, half, S)
+    sy = spec.synth
+    fd = foothold_design(
+        A, B, G, C, D, Lambda_inv, norm.correlation, half, S,
+        sy.foothold_coordinates, sy.foothold_budget_m,
+    )  # fmt: skip
+    F, Cz = applied_loop(A, B, C, D, Lambda_inv, fd, half, S)
+    h2 = periodic_h2(*shaped(F, G, Cz, norm.correlation))
     group = Group(
         data={"K": fd.K_v, "K_p": fd.K_p, "predictor": fd.predictor},
         attrs={
-            "survival_h2": float(np.sqrt(fd.gain.h2.norm_sq)),
-            "rho": fd.gain.h2.rho,
-            "certified": fd.gain.h2.certified,
+            "survival_h2": float(np.sqrt(h2.norm_sq)),
+            "design_h2": float(np.sqrt(fd.gain.h2.norm_sq)),
+            "rho": h2.rho,
+            "certified": h2.certified,
             "iterations": fd.gain.iterations,
-            "meaning": "the least periodic H2 norm (w -> survival output) of a force term "
-            "v = K Lambda_inv_k dz together with a touchdown offset dp = K_p Lambda_inv_k dz "
-            "added to Raibert's footholds of the landing pair (front leg first) one sample "
-            "before touchdown; predictor[j] maps the error at sample j of a swing to the offset "
-            "its linear loop predicts then; without the size limits",
+            "coordinates": sy.foothold_coordinates,
+            "offset_budget_m": sy.foothold_budget_m or 0.0,
+            "meaning": "the least periodic H2 norm (w -> survival output, with the offset rows "
+            "when offset_budget_m > 0) of a force term v = K Lambda_inv_k dz together with a "
+            "touchdown offset dp on Raibert's footholds of the landing pair (front leg first), "
+            "chosen one sample before touchdown: K_p Lambda_inv_k dz (coordinates floquet) or "
+            "K_p zeta (invariant); predictor[j] maps the law's error at sample j to the offset "
+            "the A1 adds at that re-plan; without the size limits",
         },
     )
-    group.units = {"K": "N per Floquet-coordinate unit", "K_p": "m per Floquet-coordinate unit",
+    group.units = {"K": "N per Floquet-coordinate unit", "K_p": "m per coordinate unit",
                    "predictor": "m per unit of the law's error"}  # fmt: skip
-    return group, fd
+    return group, fd, h2
 
 
 def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str], None]) -> Group:
@@ -268,11 +280,11 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         + f" against normal {surv['normal']:.4f}; the best correction reaches "
         f"{np.sqrt(best.h2.norm_sq):.4f}"
     )
-    root.groups["periodic_foothold"], fd = foothold_group(
+    root.groups["periodic_foothold"], fd, h2 = foothold_group(
         spec, A_law, B_law, E_law, C_surv, D_surv, Lambda_inv, S
     )
     progress(
-        f"with the touchdown offset as a second input: {np.sqrt(fd.gain.h2.norm_sq):.4f} "
-        f"(rho {fd.gain.h2.rho:.4f}, ||K_p|| {np.linalg.norm(fd.K_p, 2):.3g})"
+        f"with the touchdown offset as a second input ({spec.synth.foothold_coordinates}): "
+        f"{np.sqrt(h2.norm_sq):.4f} (rho {h2.rho:.4f}, ||K_p|| {np.linalg.norm(fd.K_p, 2):.3g})"
     )
     return root
