@@ -18,6 +18,7 @@ Two methods:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +87,25 @@ def input_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> n
 
     return np.stack(
         [complex_step_jacobian(first_input(k, qps[k]), Z[k]) for k in range(loop.M)]
+    )
+
+
+def reference_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
+    """J (M, 12, 2): d u_k / d dv of the MPC's first input with respect to a change dv of its
+    tracked horizontal velocity (``ConvexMPC.velocity_reference_gain``), by complex steps
+    through the KKT system at the orbit's active set (as :func:`input_jacobians`)."""
+    gamma = loop.mpc.velocity_reference_gain
+
+    def first_input(k: int, qp: QPResult):
+        def u(dv: np.ndarray) -> np.ndarray:
+            data = loop.mpc.build(k, Z[k, :NX], Z[k, NX:].reshape(2, 2))
+            data = dataclasses.replace(data, g=data.g - gamma @ dv)
+            return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
+
+        return u
+
+    return np.stack(
+        [complex_step_jacobian(first_input(k, qps[k]), np.zeros(2)) for k in range(loop.M)]
     )
 
 

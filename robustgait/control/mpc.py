@@ -282,6 +282,7 @@ class ConvexMPC:
         x: np.ndarray,
         stance_xy: np.ndarray,
         v_offset: np.ndarray | None = None,
+        ref_offset: np.ndarray | None = None,
     ) -> MPCSolution:
         """pi(k, x): solve the QP with the configured backend.
 
@@ -289,6 +290,8 @@ class ConvexMPC:
         first input: g <- g - H[:, :6] v. Where no inequality is active this moves u_0 by
         exactly v and leaves the rest of the plan unchanged (so the linearization's B_k is
         the right input matrix); where the cone or a bound binds, the QP keeps it (trap 7).
+        ``ref_offset`` (2,) changes the tracked horizontal velocity over the horizon by
+        (dv_x, dv_y) (:attr:`velocity_reference_gain`): the MPC plans for it.
         """
         if (
             self.fast
@@ -296,8 +299,21 @@ class ConvexMPC:
             and stance_xy.dtype == np.float64
             and (v_offset is None or v_offset.dtype == np.float64)
         ):
-            return self._solve_fast(k, x, stance_xy, v_offset)
-        return self.solve_general(k, x, stance_xy, v_offset)
+            return self._solve_fast(k, x, stance_xy, v_offset, ref_offset)
+        return self.solve_general(k, x, stance_xy, v_offset, ref_offset)
+
+    @cached_property
+    def velocity_reference_gain(self) -> np.ndarray:
+        """Gamma (6N, 2): a change dv of the tracked horizontal velocity (x_des_i gains
+        (dv t_i, dv) on its position and velocity rows) changes the condensed cost's linear
+        term by g <- g - Gamma dv. Only S_L meets those rows (S_W's are attitude and rate, and
+        Q is diagonal), so Gamma = S_L^T Q T is constant."""
+        N = self.N
+        T = np.zeros((N * NX, 2))
+        for i in range(N):
+            T[i * NX + 0, 0] = T[i * NX + 1, 1] = (i + 1) * self.dt
+            T[i * NX + 3, 0] = T[i * NX + 4, 1] = 1.0
+        return (self.q_bar[:, None] * self._S_L).T @ T
 
     def solve_general(
         self,
@@ -305,6 +321,7 @@ class ConvexMPC:
         x: np.ndarray,
         stance_xy: np.ndarray,
         v_offset: np.ndarray | None = None,
+        ref_offset: np.ndarray | None = None,
     ) -> MPCSolution:
         """:meth:`solve` by the numpy build (:meth:`build`) and :class:`QPSolver`: any dtype
         of the build, any backend. The reference of the compiled path."""
@@ -312,13 +329,20 @@ class ConvexMPC:
         g = data.g
         if v_offset is not None:
             g = g - data.H[:, :N_PER_STEP] @ v_offset[self._u0_idx[k % self.sched.M]]
+        if ref_offset is not None:
+            g = g - self.velocity_reference_gain @ ref_offset
         res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
             raise _qp_failed(k, res.status)
         return MPCSolution.of(self.first_input(data, res.x), res, self.margin(res.x))
 
     def _solve_fast(
-        self, k: int, x: np.ndarray, stance_xy: np.ndarray, v_offset: np.ndarray | None
+        self,
+        k: int,
+        x: np.ndarray,
+        stance_xy: np.ndarray,
+        v_offset: np.ndarray | None,
+        ref_offset: np.ndarray | None = None,
     ) -> MPCSolution:
         """:meth:`solve` for float64 input and daqp: the build of :meth:`build` (and the cost
         offset) compiled (:func:`~robustgait.control.mpc_kernels.build_qp`); the unconstrained
@@ -336,6 +360,8 @@ class ConvexMPC:
             self.sched.speed_mps, self._k_Gi, self._k_H_L, self._k_g_L0, self._k_D, self._k_g_Lx,
             self._k_y_x, self._k_y_0, self._k_u0_idx, H, g,
         )  # fmt: skip
+        if ref_offset is not None:
+            g -= self.velocity_reference_gain @ ref_offset
         t0 = time.perf_counter()
         U = np.empty(H.shape[0])
         if mpc_kernels.interior_solution(H, g, self.G, self.h, self.lb, self.ub, self._k_L, U):

@@ -90,6 +90,10 @@ class RobustLaw:
     #: touchdown offset of the landing pair predicted from the error at each sample; None: none.
     foothold: np.ndarray | None = None
     foothold_max_m: float | None = None  # each offset component clipped to this (m)
+    #: The velocity channel (:mod:`robustgait.analysis.velocity_channel`): K_r (2, m), the
+    #: change of the MPC's tracked horizontal velocity, K_r Lambda_inv_k S dz; None: none.
+    K_ref: np.ndarray | None = None
+    ref_max_mps: float | None = None  # each component clipped to this (m/s)
 
     @property
     def M(self) -> int:
@@ -112,6 +116,15 @@ class RobustLaw:
             dz = dz.copy()
             dz[0:3] = 0.0
         return dz if self.S is None else self.S @ dz
+
+    def reference_offset(self, k: int, z: np.ndarray) -> np.ndarray | None:
+        """(2,): the change of the tracked horizontal velocity, K_r Lambda_inv_k S (z - z*_k),
+        each component clipped to ``ref_max_mps``; None without a velocity channel."""
+        if self.K_ref is None:
+            return None
+        P = self.Lambda_inv.shape[0] - 1
+        dv = self.K_ref @ (self.Lambda_inv[k % P] @ self.error(k, z))
+        return dv if self.ref_max_mps is None else np.clip(dv, -self.ref_max_mps, self.ref_max_mps)
 
     def touchdown_offset(self, k: int, z: np.ndarray) -> np.ndarray:
         """(2, 2): the (x, y) offset added to Raibert's footholds of the pair that lands at

@@ -16,7 +16,7 @@ __all__ = ["COLORS", "controller_color", "plt", "save"]
 #: One color per controller in every figure.
 COLORS = {
     "normal": "k", "h2": "tab:blue", "hinf": "tab:red", "damper": "tab:green",
-    "h2_periodic": "tab:cyan", "h2_foothold": "tab:olive",
+    "h2_periodic": "tab:cyan", "h2_foothold": "tab:olive", "h2_velocity": "tab:brown",
 }  # fmt: skip
 
 

@@ -53,6 +53,12 @@ class Validate(_Frozen):
         description="h2_foothold: each component of the touchdown offset is clipped to this "
         "(m), a half of the 0.1 m reach budget of the survival output",
     )
+    velocity_max_mps: float = Field(
+        0.25,
+        gt=0,
+        description="h2_velocity: each component of the change of the MPC's tracked velocity "
+        "is clipped to this (m/s), a half of the survival output's 0.5 m/s velocity budget",
+    )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
 
     @model_validator(mode="before")

@@ -170,7 +170,7 @@ class Synth(_Frozen):
         "every re-plan, or the Floquet coordinates of eq. (22) through the touchdown predictor",
     )
     foothold_budget_m: float | None = Field(
-        0.04,
+        0.02,
         gt=0,
         description="h2_foothold: rms budget of the touchdown offset in the survival output "
         "(m, Bryson's rule); unset: only the reach rows price it",

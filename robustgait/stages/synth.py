@@ -32,12 +32,13 @@ import numpy as np
 from robustgait.analysis.certify import certify, closed_loop_multipliers
 from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, shaped
 from robustgait.analysis.foothold_channel import FootholdDesign, applied_loop, foothold_design
-from robustgait.analysis.jacobians import input_jacobians
+from robustgait.analysis.jacobians import input_jacobians, reference_jacobians
 from robustgait.analysis.lmi import SynthesisResult, synthesize
 from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
 from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.analysis.tune import survival_output
 from robustgait.analysis.tune.output import force_selection
+from robustgait.analysis.velocity_channel import velocity_design
 from robustgait.artifacts import Artifact, Group
 from robustgait.assemble import template_loop, tune_norm
 from robustgait.errors import UserError
@@ -85,10 +86,11 @@ def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, prog
 
 def survival_law_output(
     spec: GaitSpec, gait: Artifact, S: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """C_k (M, 15, n_law) of the tune stage's survival output (velocity, attitude,
     foothold-to-hip reach and the MPC's stance forces, each in its ``[tune]`` budget) in the
-    law's coordinates, and D_k (M, 15, 12): how the robust term v adds to the force rows."""
+    law's coordinates, D_k (M, 15, 12): how the robust term v adds to the force rows, and J_k
+    (M, 12, 2): how the MPC's first input answers a change of its tracked velocity."""
     Z = gait["z_aug"]
     loop = template_loop(spec)
     qps = [loop.mpc.solve(k, Z[k, :NX], Z[k, NX:].reshape(2, 2)).qp for k in range(loop.M)]
@@ -98,7 +100,7 @@ def survival_law_output(
     C = survival_output(Z, legs, hips, budgets, input_jacobians(loop, Z, qps))
     if S.shape[0] < S.shape[1]:
         C = C @ invariance.lift(S.shape[1])
-    return C, force_selection(legs, budgets)
+    return C, force_selection(legs, budgets), reference_jacobians(loop, Z, qps)
 
 
 def survival_bar(C: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
@@ -124,6 +126,28 @@ def survival_norms(
         Cz = C + np.einsum("kij,jl,klm->kim", D, K, Li)
         out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, Cz, norm.correlation)).norm_sq))
     return out, periodic_h2_gain(A, B, G, C, D, Li, norm.correlation)
+
+
+def velocity_group(spec: GaitSpec, A, B, J, E, C, D, Lambda_inv) -> tuple[Group, PeriodicGain]:
+    """``periodic_velocity``: the change of the MPC's tracked velocity of least periodic H2
+    norm to the same survival output (:mod:`robustgait.analysis.velocity_channel`)."""
+    norm = tune_norm(spec)
+    G = E * np.asarray(norm.w_scale_N)[None, None, :]
+    best = velocity_design(A, B, J, G, C, D, Lambda_inv, norm.correlation)
+    group = Group(
+        data={"K": best.K, "J": J},
+        attrs={
+            "survival_h2": float(np.sqrt(best.h2.norm_sq)),
+            "rho": best.h2.rho,
+            "certified": best.h2.certified,
+            "iterations": best.iterations,
+            "meaning": "the least periodic H2 norm (w -> survival output) of a change "
+            "dv = K Lambda_inv_k dz of the horizontal velocity the MPC tracks over its horizon; "
+            "J[k] = d u_k / d dv on the orbit; without the size limit",
+        },
+    )
+    group.units = {"K": "m/s per Floquet-coordinate unit", "J": "N per m/s"}
+    return group, best
 
 
 def foothold_group(
@@ -177,7 +201,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
-    C_surv, D_surv = survival_law_output(spec, upstream["gait"], S)
+    C_surv, D_surv, J_ref = survival_law_output(spec, upstream["gait"], S)
     if spec.synth.output == "survival":
         C_bar = survival_bar(C_surv, fl["Lambda"])
     C_perf = performance_output(C_bar, fl["Lambda"], S, spec.synth.W_x)
@@ -279,6 +303,13 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         + ", ".join(f"{k} {v:.4f}" for k, v in surv.items() if k != "normal")
         + f" against normal {surv['normal']:.4f}; the best correction reaches "
         f"{np.sqrt(best.h2.norm_sq):.4f}"
+    )
+    root.groups["periodic_velocity"], vel = velocity_group(
+        spec, A_law, B_law, J_ref, E_law, C_surv, D_surv, Lambda_inv
+    )
+    progress(
+        f"as a change of the tracked velocity: {np.sqrt(vel.h2.norm_sq):.4f} "
+        f"(rho {vel.h2.rho:.4f}, ||K_r|| {np.linalg.norm(vel.K, 2):.3g})"
     )
     root.groups["periodic_foothold"], fd, h2 = foothold_group(
         spec, A_law, B_law, E_law, C_surv, D_surv, Lambda_inv, S

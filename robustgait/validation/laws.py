@@ -6,6 +6,10 @@ hand-made baseline.
 ``analysis/foothold_channel.py``): a touchdown offset on Raibert's footholds beside the force
 term, both of least periodic H2 norm to the same output.
 
+``h2_velocity`` is the same design through another channel: a change of the horizontal
+velocity the MPC tracks over its horizon (``synth.h5/periodic_velocity``,
+``analysis/velocity_channel.py``), so the MPC plans the forces for it.
+
 ``h2_periodic`` is the gain ``synth.h5/periodic_bound`` (``analysis/periodic_gain.py``): the
 constant K of v = K Lambda_inv_k dz that minimizes the tune stage's certified periodic H2 norm
 (w -> survival output) of the closed loop, the correction redesigned on the tuned MPC. It is
@@ -34,14 +38,22 @@ RMPC_CONTROLLERS = {"rmpc2": 2, "rmpc3": 3}
 PERIODIC = "h2_periodic"
 #: The force term and a touchdown offset of least periodic H2 norm (``synth.h5/periodic_foothold``).
 FOOTHOLD = "h2_foothold"
-CONTROLLERS = ("normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, *RMPC_CONTROLLERS)
+#: The change of the MPC's tracked velocity of least periodic H2 norm (``periodic_velocity``).
+VELOCITY = "h2_velocity"
+CONTROLLERS = (
+    "normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, VELOCITY, *RMPC_CONTROLLERS
+)  # fmt: skip
 #: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
 #: need ``robustgait train-rmpc`` first and are named explicitly).
 ALL = ("normal", "h2", "hinf", "damper")
 SYNTHESIZED = ("h2", "hinf")
 #: Controller -> the synth.h5 group holding its gain K.
 SYNTH_GAINS = {
-    "h2": "h2", "hinf": "hinf", PERIODIC: "periodic_bound", FOOTHOLD: "periodic_foothold"
+    "h2": "h2",
+    "hinf": "hinf",
+    PERIODIC: "periodic_bound",
+    FOOTHOLD: "periodic_foothold",
+    VELOCITY: "periodic_velocity",
 }
 #: Stance legs that share the damper's force (a trot has two on the ground at every sample).
 STANCE_LEGS = 2
@@ -94,8 +106,9 @@ def laws_from_artifacts(
         S = fl["S"]
         n = S.shape[1]
         gains = syn.group(SYNTH_GAINS[c]).data
+        K_ref = gains["K"] if c == VELOCITY else None
         laws[c] = RobustLaw(
-            K=gains["K"],
+            K=np.zeros((12, gains["K"].shape[1])) if c == VELOCITY else gains["K"],
             Lambda_inv=fl["Lambda_inv"],
             S=None if S.shape[0] == n and np.allclose(S, np.eye(n)) else S,
             Z_star=Z[:, :n],
@@ -105,6 +118,8 @@ def laws_from_artifacts(
             v_max_N=spec.validation.v_max_N,
             foothold=gains.get("predictor") if c == FOOTHOLD else None,
             foothold_max_m=spec.validation.foothold_max_m if c == FOOTHOLD else None,
+            K_ref=K_ref,
+            ref_max_mps=spec.validation.velocity_max_mps if c == VELOCITY else None,
         )
     return laws
 

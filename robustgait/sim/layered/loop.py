@@ -229,9 +229,14 @@ class LayeredLoop:
         contact = sched.contact(k)
         ref, x, feet, z = self.sample_state(k, t_s)
         stance_xy = z[12:16].reshape(2, 2)
-        v = self.law(k, z[: self.law.n], self.law_weight(t_s))  # the ramp multiplies v
+        weight = self.law_weight(t_s)
+        v = self.law(k, z[: self.law.n], weight)  # the ramp multiplies v
+        dv = self.law.reference_offset(k, z[: self.law.n])
+        extra = {} if dv is None else {"ref_offset": dv * weight}  # (the RMPC has no such input)
         tq = time.perf_counter()
-        sol = self.mpc.solve(k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None)
+        sol = self.mpc.solve(
+            k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None, **extra
+        )
         qp_s = time.perf_counter() - tq
         if self.feedback == "qp_offset":
             u = sol.u0
@@ -252,7 +257,7 @@ class LayeredLoop:
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
         replan_touchdowns(self.swing, self.params, sched, t_s, (r0, r1), (v0, v1), psi, p_z)
         if self.law.foothold is not None and self.swing:  # the foothold channel, ramped as v
-            dp = self.law.touchdown_offset(k, z[: self.law.n]) * self.law_weight(t_s)
+            dp = self.law.touchdown_offset(k, z[: self.law.n]) * weight
             offset_touchdowns(self.swing, sched.stance_legs(k + sched.half), dp)
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
