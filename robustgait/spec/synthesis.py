@@ -169,11 +169,11 @@ class Synth(_Frozen):
         "coordinates (heights, velocities, attitude, rates, footholds relative to the COM) at "
         "every re-plan, or the Floquet coordinates of eq. (22) through the touchdown predictor",
     )
-    foothold_budget_m: float | None = Field(
+    foothold_budget_m: float = Field(
         0.02,
-        gt=0,
+        ge=0,
         description="h2_foothold: rms budget of the touchdown offset in the survival output "
-        "(m, Bryson's rule); unset: only the reach rows price it",
+        "(m, Bryson's rule); 0: no offset rows, only the reach rows price it",
     )
     output: Literal["paper", "survival"] = Field(
         "paper",

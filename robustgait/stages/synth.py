@@ -161,7 +161,7 @@ def foothold_group(
     sy = spec.synth
     fd = foothold_design(
         A, B, G, C, D, Lambda_inv, norm.correlation, half, S,
-        sy.foothold_coordinates, sy.foothold_budget_m,
+        sy.foothold_coordinates, sy.foothold_budget_m or None,
     )  # fmt: skip
     F, Cz = applied_loop(A, B, C, D, Lambda_inv, fd, half, S)
     h2 = periodic_h2(*shaped(F, G, Cz, norm.correlation))
@@ -174,7 +174,7 @@ def foothold_group(
             "certified": h2.certified,
             "iterations": fd.gain.iterations,
             "coordinates": sy.foothold_coordinates,
-            "offset_budget_m": sy.foothold_budget_m or 0.0,
+            "offset_budget_m": sy.foothold_budget_m,
             "meaning": "the least periodic H2 norm (w -> survival output, with the offset rows "
             "when offset_budget_m > 0) of a force term v = K Lambda_inv_k dz together with a "
             "touchdown offset dp on Raibert's footholds of the landing pair (front leg first), "
