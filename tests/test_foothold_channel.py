@@ -15,6 +15,7 @@ from robustgait.analysis.foothold_channel import (
     touchdown_sample,
 )
 from robustgait.analysis.jacobians import complex_step_jacobian
+from tests.reference.period_map import template_period_map
 
 
 def test_touchdown_offset_enters_the_loop_as_its_input_matrix(loop, orbit) -> None:
@@ -68,8 +69,6 @@ def test_h2_foothold_in_the_template_is_the_loop_it_was_designed_for(pipeline, s
     right sign, sample and slot order."""
     from robustgait.artifacts import read_artifact
     from robustgait.pipeline import load_laws
-    from robustgait.spec import Scenario
-    from robustgait.validation.srb import run_srb_trial
 
     laws, _ = load_laws(spec, pipeline, ("h2_foothold",))
     law = laws["h2_foothold"]
@@ -83,17 +82,7 @@ def test_h2_foothold_in_the_template_is_the_loop_it_was_designed_for(pipeline, s
     assert np.abs(K_p).max() > 0 and np.array_equal(law.foothold, P)
     designed = spectral_radius(periodic_product(_designed_loop(lin, fl, K_v, P)))
     assert designed == pytest.approx(rho, rel=1e-9)
-    M, dt = law.M, spec.gait.dt_s
-    scenario = Scenario(kind="none", duration_s=M * dt)
-    z_star, h_fd = law.Z_star[0], 1e-6
-    cols = []
-    for j in range(z_star.size):
-        e = np.zeros(z_star.size)
-        e[j] = h_fd
-        ends = [run_srb_trial(spec, scenario, law, z_star + s * e).data["z_aug"][M]
-                for s in (1, -1)]  # fmt: skip
-        cols.append((ends[0] - ends[1]) / (2 * h_fd))
-    applied = spectral_radius(np.stack(cols, axis=1))
+    applied = spectral_radius(template_period_map(spec, law))
     assert applied == pytest.approx(designed, rel=1e-4)
 
 

@@ -15,6 +15,7 @@ from robustgait.analysis.certify.periodic import periodic_product, spectral_radi
 from robustgait.analysis.jacobians import reference_jacobians
 from robustgait.model.schedule import reference_horizon
 from robustgait.model.srb import NX
+from tests.reference.period_map import template_period_map
 
 
 def test_the_velocity_reference_gain_is_the_rebuilt_reference(loop, orbit) -> None:
@@ -60,8 +61,6 @@ def test_h2_velocity_in_the_template_is_the_loop_it_was_designed_for(pipeline, s
     the one synth recorded; its force term is zero."""
     from robustgait.artifacts import read_artifact
     from robustgait.pipeline import load_laws
-    from robustgait.spec import Scenario
-    from robustgait.validation.srb import run_srb_trial
 
     law = load_laws(spec, pipeline, ("h2_velocity",))[0]["h2_velocity"]
     lin = read_artifact(pipeline / "linearize.h5", "linearize", spec)
@@ -78,13 +77,4 @@ def test_h2_velocity_in_the_template_is_the_loop_it_was_designed_for(pipeline, s
         periodic_product(np.stack([A[k] + B[k] @ J[k] @ K_r @ Li[k] for k in range(M)]))
     )
     assert designed == pytest.approx(rho, rel=1e-9)
-    scenario = Scenario(kind="none", duration_s=M * spec.gait.dt_s)
-    z_star, h_fd = law.Z_star[0], 1e-6
-    cols = []
-    for j in range(z_star.size):
-        e = np.zeros(z_star.size)
-        e[j] = h_fd
-        ends = [run_srb_trial(spec, scenario, law, z_star + s * e).data["z_aug"][M]
-                for s in (1, -1)]  # fmt: skip
-        cols.append((ends[0] - ends[1]) / (2 * h_fd))
-    assert spectral_radius(np.stack(cols, axis=1)) == pytest.approx(designed, rel=1e-4)
+    assert spectral_radius(template_period_map(spec, law)) == pytest.approx(designed, rel=1e-4)

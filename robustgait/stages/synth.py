@@ -134,20 +134,30 @@ def velocity_group(spec: GaitSpec, A, B, J, E, C, D, Lambda_inv) -> tuple[Group,
     norm = tune_norm(spec)
     G = E * np.asarray(norm.w_scale_N)[None, None, :]
     best = velocity_design(A, B, J, G, C, D, Lambda_inv, norm.correlation)
-    group = Group(
-        data={"K": best.K, "J": J},
+    group = periodic_group(
+        best,
+        {"J": J},
+        "the least periodic H2 norm (w -> survival output) of a change dv = K Lambda_inv_k dz "
+        "of the horizontal velocity the MPC tracks over its horizon; J[k] = d u_k / d dv on "
+        "the orbit; without the size limit",
+    )
+    group.units = {"K": "m/s per Floquet-coordinate unit", "J": "N per m/s"}
+    return group, best
+
+
+def periodic_group(best: PeriodicGain, data: dict[str, np.ndarray], meaning: str) -> Group:
+    """A correction designed on the periodic loop: its K, ``data``, its certified survival
+    norm, rho, the certificate and the search's iterations."""
+    return Group(
+        data={"K": best.K, **data},
         attrs={
             "survival_h2": float(np.sqrt(best.h2.norm_sq)),
             "rho": best.h2.rho,
             "certified": best.h2.certified,
             "iterations": best.iterations,
-            "meaning": "the least periodic H2 norm (w -> survival output) of a change "
-            "dv = K Lambda_inv_k dz of the horizontal velocity the MPC tracks over its horizon; "
-            "J[k] = d u_k / d dv on the orbit; without the size limit",
+            "meaning": meaning,
         },
     )
-    group.units = {"K": "m/s per Floquet-coordinate unit", "J": "N per m/s"}
-    return group, best
 
 
 def foothold_group(
@@ -286,17 +296,12 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     for n in NORMS:
         root.groups[n].attrs["survival_h2"] = surv[n]
     root.attrs["survival_h2_normal"] = surv["normal"]
-    root.groups["periodic_bound"] = Group(
-        data={"K": best.K},
-        attrs={
-            "survival_h2": float(np.sqrt(best.h2.norm_sq)),
-            "rho": best.h2.rho,
-            "certified": best.h2.certified,
-            "iterations": best.iterations,
-            "meaning": "the least periodic H2 norm (w -> survival output, its force rows "
-            "carrying the MPC's forces plus v) of any correction v = K Lambda_inv_k dz on this "
-            "MPC, without the size limit; survival_h2 is that norm",
-        },
+    root.groups["periodic_bound"] = periodic_group(
+        best,
+        {},
+        "the least periodic H2 norm (w -> survival output, its force rows carrying the MPC's "
+        "forces plus v) of any correction v = K Lambda_inv_k dz on this MPC, without the size "
+        "limit; survival_h2 is that norm",
     )
     progress(
         "survival H2 (the tune norm) of the applied loop: "
