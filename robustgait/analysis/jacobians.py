@@ -66,47 +66,44 @@ def step_jacobians(
     """
     zero_v, zero_w = np.zeros(NU), np.zeros(NW)
     A = complex_step_jacobian(lambda zc: loop.step_at_active_set(k, zc, zero_v, zero_w, qp), z)
-    data = loop.mpc.build(k, z[:NX], z[NX:].reshape(2, 2))
-    u0 = loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
+    u0 = first_input_at_active_set(loop, k, qp, z)
     mask = loop.stance_mask(k)
     B = complex_step_jacobian(lambda vc: loop.advance(k, z, u0 + mask * vc, zero_w), zero_v)
     E = complex_step_jacobian(lambda wc: loop.advance(k, z, u0, wc), zero_w)
     return A, B, E
 
 
+def first_input_at_active_set(
+    loop: TemplateLoop, k: int, qp: QPResult, z: np.ndarray, dv: np.ndarray | None = None
+) -> np.ndarray:
+    """pi(k, z) (12,), the MPC's first input with the active set of ``qp`` held fixed (any
+    dtype, for complex steps); ``dv`` changes its tracked horizontal velocity
+    (``ConvexMPC.velocity_reference_gain``)."""
+    data = loop.mpc.build(k, z[:NX], z[NX:].reshape(2, 2))
+    if dv is not None:
+        data = dataclasses.replace(data, g=data.g - loop.mpc.velocity_reference_gain @ dv)
+    return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
+
+
 def input_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
     """D_u (M, 12, n): d u_k / d z_k of the MPC's first input pi(k, z) along the orbit, by
     complex steps through the KKT system at the orbit's active set (as :func:`step_jacobians`)."""
-
-    def first_input(k: int, qp: QPResult):
-        def u(zc: np.ndarray) -> np.ndarray:
-            data = loop.mpc.build(k, zc[:NX], zc[NX:].reshape(2, 2))
-            return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
-
-        return u
-
-    return np.stack(
-        [complex_step_jacobian(first_input(k, qps[k]), Z[k]) for k in range(loop.M)]
-    )
+    return np.stack([
+        complex_step_jacobian(lambda zc, k=k: first_input_at_active_set(loop, k, qps[k], zc), Z[k])
+        for k in range(loop.M)
+    ])  # fmt: skip
 
 
 def reference_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
     """J (M, 12, 2): d u_k / d dv of the MPC's first input with respect to a change dv of its
-    tracked horizontal velocity (``ConvexMPC.velocity_reference_gain``), by complex steps
-    through the KKT system at the orbit's active set (as :func:`input_jacobians`)."""
-    gamma = loop.mpc.velocity_reference_gain
-
-    def first_input(k: int, qp: QPResult):
-        def u(dv: np.ndarray) -> np.ndarray:
-            data = loop.mpc.build(k, Z[k, :NX], Z[k, NX:].reshape(2, 2))
-            data = dataclasses.replace(data, g=data.g - gamma @ dv)
-            return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
-
-        return u
-
-    return np.stack(
-        [complex_step_jacobian(first_input(k, qps[k]), np.zeros(2)) for k in range(loop.M)]
-    )
+    tracked horizontal velocity, by complex steps through the KKT system at the orbit's
+    active set (as :func:`input_jacobians`)."""
+    return np.stack([
+        complex_step_jacobian(
+            lambda dv, k=k: first_input_at_active_set(loop, k, qps[k], Z[k], dv), np.zeros(2)
+        )
+        for k in range(loop.M)
+    ])  # fmt: skip
 
 
 def foothold_lift(loop: TemplateLoop, x0: np.ndarray) -> np.ndarray:

@@ -122,8 +122,7 @@ class RobustLaw:
         each component clipped to ``ref_max_mps``; None without a velocity channel."""
         if self.K_ref is None:
             return None
-        P = self.Lambda_inv.shape[0] - 1
-        dv = self.K_ref @ (self.Lambda_inv[k % P] @ self.error(k, z))
+        dv = self.K_ref @ self.floquet(k, z)
         return dv if self.ref_max_mps is None else np.clip(dv, -self.ref_max_mps, self.ref_max_mps)
 
     def touchdown_offset(self, k: int, z: np.ndarray) -> np.ndarray:
@@ -138,10 +137,14 @@ class RobustLaw:
             dp = np.clip(dp, -self.foothold_max_m, self.foothold_max_m)
         return dp.reshape(2, 2)
 
+    def floquet(self, k: int, z: np.ndarray) -> np.ndarray:
+        """Lambda_inv_k S (z - z*_k): the error in the Floquet coordinates the gains act on."""
+        P = self.Lambda_inv.shape[0] - 1
+        return self.Lambda_inv[k % P] @ self.error(k, z)
+
     def raw(self, k: int, z: np.ndarray) -> np.ndarray:
         """K Lambda_inv_k S (z - z*_k) before the stance mask and the size limit."""
-        P = self.Lambda_inv.shape[0] - 1
-        return self.K @ (self.Lambda_inv[k % P] @ self.error(k, z))
+        return self.K @ self.floquet(k, z)
 
     @cached_property
     def _stance_mask(self) -> np.ndarray:

@@ -110,30 +110,34 @@ def survival_bar(C: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
     return np.stack([C[k % M] @ Lambda[k] for k in range(Lambda.shape[0] - 1)])
 
 
+def survival_disturbance(spec: GaitSpec, E: np.ndarray) -> tuple[np.ndarray, float]:
+    """G = E diag(w_scale) and the force filter's pole a of the tune stage's norm (§7)."""
+    norm = tune_norm(spec)
+    return E * np.asarray(norm.w_scale_N)[None, None, :], norm.correlation
+
+
 def survival_norms(
     spec: GaitSpec, A, B, E, C, D, Lambda_inv, gains: dict[str, np.ndarray]
 ) -> tuple[dict[str, float], PeriodicGain]:
     """The tune stage's certified periodic H2 norm (w -> survival output, whose force rows
     carry the MPC's forces plus v) of the normal MPC and of each gain as applied, and the
     least norm any correction K Lambda_inv reaches (:mod:`robustgait.analysis.periodic_gain`)."""
-    norm = tune_norm(spec)
-    G = E * np.asarray(norm.w_scale_N)[None, None, :]
+    G, a = survival_disturbance(spec, E)
     M = A.shape[0]
     Li = Lambda_inv[:M]
-    out = {"normal": float(np.sqrt(periodic_h2(*shaped(A, G, C, norm.correlation)).norm_sq))}
+    out = {"normal": float(np.sqrt(periodic_h2(*shaped(A, G, C, a)).norm_sq))}
     for name, K in gains.items():
         F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
         Cz = C + np.einsum("kij,jl,klm->kim", D, K, Li)
-        out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, Cz, norm.correlation)).norm_sq))
-    return out, periodic_h2_gain(A, B, G, C, D, Li, norm.correlation)
+        out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, Cz, a)).norm_sq))
+    return out, periodic_h2_gain(A, B, G, C, D, Li, a)
 
 
 def velocity_group(spec: GaitSpec, A, B, J, E, C, D, Lambda_inv) -> tuple[Group, PeriodicGain]:
     """``periodic_velocity``: the change of the MPC's tracked velocity of least periodic H2
     norm to the same survival output (:mod:`robustgait.analysis.velocity_channel`)."""
-    norm = tune_norm(spec)
-    G = E * np.asarray(norm.w_scale_N)[None, None, :]
-    best = velocity_design(A, B, J, G, C, D, Lambda_inv, norm.correlation)
+    G, a = survival_disturbance(spec, E)
+    best = velocity_design(A, B, J, G, C, D, Lambda_inv, a)
     group = periodic_group(
         best,
         {"J": J},
@@ -165,16 +169,15 @@ def foothold_group(
 ) -> tuple[Group, FootholdDesign, PeriodicH2]:
     """``periodic_foothold``: the force term and the touchdown offset of least periodic H2
     norm to the same survival output (:mod:`robustgait.analysis.foothold_channel`)."""
-    norm = tune_norm(spec)
-    G = E * np.asarray(norm.w_scale_N)[None, None, :]
+    G, a = survival_disturbance(spec, E)
     half = spec.gait.period_samples // 2
     sy = spec.synth
     fd = foothold_design(
-        A, B, G, C, D, Lambda_inv, norm.correlation, half, S,
+        A, B, G, C, D, Lambda_inv, a, half, S,
         sy.foothold_coordinates, sy.foothold_budget_m or None,
     )  # fmt: skip
     F, Cz = applied_loop(A, B, C, D, Lambda_inv, fd, half, S)
-    h2 = periodic_h2(*shaped(F, G, Cz, norm.correlation))
+    h2 = periodic_h2(*shaped(F, G, Cz, a))
     group = Group(
         data={"K": fd.K_v, "K_p": fd.K_p, "predictor": fd.predictor},
         attrs={

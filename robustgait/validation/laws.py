@@ -106,22 +106,31 @@ def laws_from_artifacts(
         S = fl["S"]
         n = S.shape[1]
         gains = syn.group(SYNTH_GAINS[c]).data
-        K_ref = gains["K"] if c == VELOCITY else None
-        laws[c] = RobustLaw(
-            K=np.zeros((12, gains["K"].shape[1])) if c == VELOCITY else gains["K"],
-            Lambda_inv=fl["Lambda_inv"],
-            S=None if S.shape[0] == n and np.allclose(S, np.eye(n)) else S,
-            Z_star=Z[:, :n],
-            contact=contact,
-            position_feedback=spec.validation.position_feedback,
-            name=c,
-            v_max_N=spec.validation.v_max_N,
-            foothold=gains.get("predictor") if c == FOOTHOLD else None,
-            foothold_max_m=spec.validation.foothold_max_m if c == FOOTHOLD else None,
-            K_ref=K_ref,
-            ref_max_mps=spec.validation.velocity_max_mps if c == VELOCITY else None,
-        )
+        fields = {
+            "K": gains["K"],
+            "Lambda_inv": fl["Lambda_inv"],
+            "S": None if S.shape[0] == n and np.allclose(S, np.eye(n)) else S,
+            "Z_star": Z[:, :n],
+            "contact": contact,
+            "position_feedback": spec.validation.position_feedback,
+            "name": c,
+            "v_max_N": spec.validation.v_max_N,
+        }
+        laws[c] = RobustLaw(**(fields | channel_fields(c, gains, spec)))
     return laws
+
+
+def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
+    """The RobustLaw fields of a controller's channel beyond the force term: the foothold's
+    predictor (``h2_foothold``), or the tracked velocity's gain in place of the force gain
+    (``h2_velocity``); none for the others."""
+    if c == FOOTHOLD:
+        return {"foothold": gains["predictor"], "foothold_max_m": spec.validation.foothold_max_m}
+    if c == VELOCITY:
+        K = gains["K"]
+        return {"K": np.zeros((12, K.shape[1])), "K_ref": K,
+                "ref_max_mps": spec.validation.velocity_max_mps}  # fmt: skip
+    return {}
 
 
 

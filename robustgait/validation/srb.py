@@ -89,15 +89,14 @@ def run_srb_trial(
         w = force(i * dt)
         v = law(k, z)
         dv = law.reference_offset(k, z)
-        extra = {} if dv is None else {"ref_offset": dv}  # (the RMPC has no such input)
         x, st = z[:NX], z[NX:].reshape(2, 2)
         try:
             if mode == "qp_offset":
-                sol = loop.mpc.solve(k, x, st, v_offset=v, **extra)
+                sol = loop.mpc.solve(k, x, st, v_offset=v, ref_offset=dv)
                 u = sol.u0
                 active[i] = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
             else:
-                sol = loop.mpc.solve(k, x, st, **extra)
+                sol = loop.mpc.solve(k, x, st, ref_offset=dv)
                 u, changed = loop.mpc.project(sol.u0 + v, loop.sched.contact(k))
                 active[i] = changed and np.abs(u - sol.u0 - v).max() > ACTIVE_TOL_N
         except MPCError as exc:

@@ -232,10 +232,10 @@ class LayeredLoop:
         weight = self.law_weight(t_s)
         v = self.law(k, z[: self.law.n], weight)  # the ramp multiplies v
         dv = self.law.reference_offset(k, z[: self.law.n])
-        extra = {} if dv is None else {"ref_offset": dv * weight}  # (the RMPC has no such input)
+        dv = None if dv is None else dv * weight
         tq = time.perf_counter()
         sol = self.mpc.solve(
-            k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None, **extra
+            k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None, ref_offset=dv
         )
         qp_s = time.perf_counter() - tq
         if self.feedback == "qp_offset":
