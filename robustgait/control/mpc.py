@@ -36,7 +36,7 @@ from robustgait.errors import UserError
 from robustgait.model.invariance import reanchor
 from robustgait.model.rotations import rotation_z
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
-from robustgait.model.srb import NX, A_op, SRBParams, d_op
+from robustgait.model.srb import NX, A_op, E_op, SRBParams, d_op
 
 N_PER_STEP = 6  # two stance legs x 3 force components
 
@@ -283,6 +283,7 @@ class ConvexMPC:
         stance_xy: np.ndarray,
         v_offset: np.ndarray | None = None,
         ref_offset: np.ndarray | None = None,
+        disturbance: np.ndarray | None = None,
     ) -> MPCSolution:
         """pi(k, x): solve the QP with the configured backend.
 
@@ -292,6 +293,9 @@ class ConvexMPC:
         the right input matrix); where the cone or a bound binds, the QP keeps it (trap 7).
         ``ref_offset`` (2,) changes the tracked horizontal velocity over the horizon by
         (dv_x, dv_y) (:attr:`velocity_reference_gain`): the MPC plans for it.
+        ``disturbance`` (3,) is a force on the COM (N) that the prediction holds constant over
+        the horizon (:attr:`disturbance_gain`; an estimate, :mod:`~robustgait.control.
+        disturbance_observer`): the MPC plans against it.
         """
         if (
             self.fast
@@ -299,8 +303,8 @@ class ConvexMPC:
             and stance_xy.dtype == np.float64
             and (v_offset is None or v_offset.dtype == np.float64)
         ):
-            return self._solve_fast(k, x, stance_xy, v_offset, ref_offset)
-        return self.solve_general(k, x, stance_xy, v_offset, ref_offset)
+            return self._solve_fast(k, x, stance_xy, v_offset, ref_offset, disturbance)
+        return self.solve_general(k, x, stance_xy, v_offset, ref_offset, disturbance)
 
     @cached_property
     def velocity_reference_gain(self) -> np.ndarray:
@@ -315,6 +319,33 @@ class ConvexMPC:
             T[i * NX + 3, 0] = T[i * NX + 4, 1] = 1.0
         return (self.q_bar[:, None] * self._S_L).T @ T
 
+    @cached_property
+    def disturbance_gain(self) -> np.ndarray:
+        """Gamma_w (6N, 3): a constant force w on the COM adds E_op w (eq. 26) to every
+        predicted step, so the predicted states gain S_w w with S_w the sums of powers of A_op
+        times E_op; those are position and velocity rows, which only S_L meets (as for
+        :attr:`velocity_reference_gain`), so g <- g + Gamma_w w with constant
+        Gamma_w = S_L^T Q S_w."""
+        A, E = A_op(self.dt), E_op(self.params, self.dt)
+        Sw, acc = np.zeros((self.N * NX, E.shape[1])), np.zeros_like(E)
+        for i in range(self.N):
+            acc = A @ acc + E
+            Sw[i * NX : (i + 1) * NX] = acc
+        return (self.q_bar[:, None] * self._S_L).T @ Sw
+
+    def cost_offset(
+        self, ref_offset: np.ndarray | None, disturbance: np.ndarray | None
+    ) -> np.ndarray | None:
+        """The change of the condensed cost's linear term g by a tracked-velocity change and a
+        predicted force (:meth:`solve`), or None for neither."""
+        out = None
+        if ref_offset is not None:
+            out = -(self.velocity_reference_gain @ ref_offset)
+        if disturbance is not None:
+            d = self.disturbance_gain @ disturbance
+            out = d if out is None else out + d
+        return out
+
     def solve_general(
         self,
         k: int,
@@ -322,6 +353,7 @@ class ConvexMPC:
         stance_xy: np.ndarray,
         v_offset: np.ndarray | None = None,
         ref_offset: np.ndarray | None = None,
+        disturbance: np.ndarray | None = None,
     ) -> MPCSolution:
         """:meth:`solve` by the numpy build (:meth:`build`) and :class:`QPSolver`: any dtype
         of the build, any backend. The reference of the compiled path."""
@@ -329,8 +361,9 @@ class ConvexMPC:
         g = data.g
         if v_offset is not None:
             g = g - data.H[:, :N_PER_STEP] @ v_offset[self._u0_idx[k % self.sched.M]]
-        if ref_offset is not None:
-            g = g - self.velocity_reference_gain @ ref_offset
+        dg = self.cost_offset(ref_offset, disturbance)
+        if dg is not None:
+            g = g + dg
         res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
             raise _qp_failed(k, res.status)
@@ -343,6 +376,7 @@ class ConvexMPC:
         stance_xy: np.ndarray,
         v_offset: np.ndarray | None,
         ref_offset: np.ndarray | None = None,
+        disturbance: np.ndarray | None = None,
     ) -> MPCSolution:
         """:meth:`solve` for float64 input and daqp: the build of :meth:`build` (and the cost
         offset) compiled (:func:`~robustgait.control.mpc_kernels.build_qp`); the unconstrained
@@ -360,8 +394,9 @@ class ConvexMPC:
             self.sched.speed_mps, self._k_Gi, self._k_H_L, self._k_g_L0, self._k_D, self._k_g_Lx,
             self._k_y_x, self._k_y_0, self._k_u0_idx, H, g,
         )  # fmt: skip
-        if ref_offset is not None:
-            g -= self.velocity_reference_gain @ ref_offset
+        dg = self.cost_offset(ref_offset, disturbance)
+        if dg is not None:
+            g += dg
         t0 = time.perf_counter()
         U = np.empty(H.shape[0])
         if mpc_kernels.interior_solution(H, g, self.G, self.h, self.lb, self.ub, self._k_L, U):
