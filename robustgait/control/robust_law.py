@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robustgait.control.disturbance_observer import DisturbanceObserver
 from robustgait.jit import kernel
 
 if TYPE_CHECKING:  # vertex_policy imports the MPC, whose kernels import this module
@@ -94,6 +95,11 @@ class RobustLaw:
     #: change of the MPC's tracked horizontal velocity, K_r Lambda_inv_k S dz; None: none.
     K_ref: np.ndarray | None = None
     ref_max_mps: float | None = None  # each component clipped to this (m/s)
+    #: The disturbance observer (:mod:`robustgait.control.disturbance_observer`): its filter
+    #: gain L and clip (N); the MPC predicts with its estimate. None: none.
+    observer_gain: float | None = None
+    observer_max_N: float = 60.0
+    observer_feedforward: float = 0.0  # the share c of the estimate also cancelled on u_0
 
     @property
     def M(self) -> int:
@@ -136,6 +142,20 @@ class RobustLaw:
         if self.foothold_max_m is not None:
             dp = np.clip(dp, -self.foothold_max_m, self.foothold_max_m)
         return dp.reshape(2, 2)
+
+    def observer(self, mass_kg: float) -> DisturbanceObserver | None:
+        """A fresh disturbance observer for one trial, or None without one."""
+        if self.observer_gain is None:
+            return None
+        return DisturbanceObserver(self.observer_gain, self.observer_max_N, mass_kg)
+
+    def observer_force(self, k: int, w_hat: np.ndarray) -> np.ndarray:
+        """(12,): -c w_hat_xy split equally over the stance legs of sample k, the share
+        ``observer_feedforward`` of the estimate cancelled on the first input (added to v)."""
+        f = np.zeros((4, 3))
+        legs = self.contact[k % self.M]
+        f[legs, 0:2] = -self.observer_feedforward * w_hat[0:2] / max(int(legs.sum()), 1)
+        return f.reshape(-1)
 
     def floquet(self, k: int, z: np.ndarray) -> np.ndarray:
         """Lambda_inv_k S (z - z*_k): the error in the Floquet coordinates the gains act on."""

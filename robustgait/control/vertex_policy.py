@@ -147,11 +147,13 @@ class LearnedRMPC:
         stance_xy: np.ndarray,
         v_offset: np.ndarray | None = None,
         ref_offset: np.ndarray | None = None,
+        disturbance: np.ndarray | None = None,
     ) -> MPCSolution:
         """u_0 of the robust MPC with the vertices of this sample's observation. It has no
-        tracked-velocity channel (``ref_offset`` must be None; the RMPC laws have none)."""
-        if ref_offset is not None:
-            raise ValueError("the RL-based robust MPC has no tracked-velocity channel")
+        tracked-velocity channel and no observer (``ref_offset`` and ``disturbance`` must be
+        None; the RMPC laws have neither: its vertices are its model of what is unknown)."""
+        if ref_offset is not None or disturbance is not None:
+            raise ValueError("the RL-based robust MPC has no tracked-velocity or observer channel")
         if self.pending_action is not None:
             a, self.pending_action = self.pending_action, None
         else:
