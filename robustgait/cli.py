@@ -188,7 +188,8 @@ def validate(
             "--controller",
             help="normal, h2, hinf, damper, h2_periodic (the least-norm correction), h2_foothold "
             "(it, with a touchdown offset as a second input), h2_velocity (it, as a change of "
-            "the tracked velocity), rmpc2, rmpc3 "
+            "the tracked velocity), observer (the normal MPC predicting with an estimated "
+            "force), rmpc2, rmpc3 "
             "(after train-rmpc), a comma-separated "
             "list, or all (the first four)",
         ),

@@ -17,6 +17,7 @@ __all__ = ["COLORS", "controller_color", "plt", "save"]
 COLORS = {
     "normal": "k", "h2": "tab:blue", "hinf": "tab:red", "damper": "tab:green",
     "h2_periodic": "tab:cyan", "h2_foothold": "tab:olive", "h2_velocity": "tab:brown",
+    "observer": "tab:purple",
 }  # fmt: skip
 
 

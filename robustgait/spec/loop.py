@@ -59,6 +59,26 @@ class Validate(_Frozen):
         description="h2_velocity: each component of the change of the MPC's tracked velocity "
         "is clipped to this (m/s), a half of the survival output's 0.5 m/s velocity budget",
     )
+    observer_gain: float = Field(
+        0.2,
+        gt=0,
+        le=1,
+        description="observer: the filter gain L of the disturbance observer whose estimate "
+        "the MPC predicts with (time constant about dt / L: 31 ms at 0.2)",
+    )
+    observer_max_N: float = Field(
+        60.0,
+        gt=0,
+        description="observer: each component of the estimated horizontal force is clipped to "
+        "this (N), about what the MPC's cones let two stance legs push (0.7/sqrt 2 of m g)",
+    )
+    observer_feedforward: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="observer: the share of the estimated force also cancelled on the MPC's "
+        "first input (as a cost offset, like v); 0: the estimate enters the prediction only",
+    )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
 
     @model_validator(mode="before")

@@ -40,8 +40,10 @@ PERIODIC = "h2_periodic"
 FOOTHOLD = "h2_foothold"
 #: The change of the MPC's tracked velocity of least periodic H2 norm (``periodic_velocity``).
 VELOCITY = "h2_velocity"
+#: The normal MPC predicting with a disturbance observer's estimate (``validate.observer_*``).
+OBSERVER = "observer"
 CONTROLLERS = (
-    "normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, VELOCITY, *RMPC_CONTROLLERS
+    "normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, VELOCITY, OBSERVER, *RMPC_CONTROLLERS
 )  # fmt: skip
 #: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
 #: need ``robustgait train-rmpc`` first and are named explicitly).
@@ -86,6 +88,13 @@ def laws_from_artifacts(
     for c in controllers:
         if c == "normal":
             laws[c] = RobustLaw.zero(Z, contact)
+            continue
+        if c == OBSERVER:
+            laws[c] = dataclasses.replace(
+                RobustLaw.zero(Z, contact), name=c, observer_gain=spec.validation.observer_gain,
+                observer_max_N=spec.validation.observer_max_N,
+                observer_feedforward=spec.validation.observer_feedforward,
+            )  # fmt: skip
             continue
         if c in RMPC_CONTROLLERS:
             net = network_of_artifact(arts[c])

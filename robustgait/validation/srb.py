@@ -81,6 +81,7 @@ def run_srb_trial(
     W = np.zeros((n_steps, 3))
     active = np.zeros(n_steps, dtype=bool)
     Z[0] = z0
+    observer = law.observer(loop.params.mass_kg)
     outcome = Outcome(True)
     last = n_steps
     for i in range(n_steps):
@@ -90,19 +91,24 @@ def run_srb_trial(
         v = law(k, z)
         dv = law.reference_offset(k, z)
         x, st = z[:NX], z[NX:].reshape(2, 2)
+        w_hat = None if observer is None else observer.update(i * dt, x)
+        if w_hat is not None and law.observer_feedforward:
+            v = v + law.observer_force(k, w_hat)
         try:
             if mode == "qp_offset":
-                sol = loop.mpc.solve(k, x, st, v_offset=v, ref_offset=dv)
+                sol = loop.mpc.solve(k, x, st, v_offset=v, ref_offset=dv, disturbance=w_hat)
                 u = sol.u0
                 active[i] = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
             else:
-                sol = loop.mpc.solve(k, x, st, ref_offset=dv)
+                sol = loop.mpc.solve(k, x, st, ref_offset=dv, disturbance=w_hat)
                 u, changed = loop.mpc.project(sol.u0 + v, loop.sched.contact(k))
                 active[i] = changed and np.abs(u - sol.u0 - v).max() > ACTIVE_TOL_N
         except MPCError as exc:
             outcome, last = Outcome(False, i * dt, f"MPC QP failed: {exc}"), i
             break
         U[i], V[i], W[i] = u, v, w
+        if observer is not None:
+            observer.applied(u)
         dp = None
         if law.foothold is not None and loop.sched.is_touchdown(k + 1):
             dp = law.touchdown_offset(k, z)

@@ -140,6 +140,7 @@ class LayeredLoop:
         self.feedback = settings.feedback
         self.reanchor = settings.reanchor_at_touchdown
         self.stats = LoopStats()
+        self.observer = law.observer(self.params.mass_kg)  # the MPC predicts with its estimate
 
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
@@ -233,10 +234,14 @@ class LayeredLoop:
         v = self.law(k, z[: self.law.n], weight)  # the ramp multiplies v
         dv = self.law.reference_offset(k, z[: self.law.n])
         dv = None if dv is None else dv * weight
+        w_hat = None if self.observer is None else self.observer.update(t_s, x) * weight
+        if w_hat is not None and self.law.observer_feedforward:
+            v = v + self.law.observer_force(k, w_hat)
         tq = time.perf_counter()
         sol = self.mpc.solve(
-            k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None, ref_offset=dv
-        )
+            k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None,
+            ref_offset=dv, disturbance=w_hat,
+        )  # fmt: skip
         qp_s = time.perf_counter() - tq
         if self.feedback == "qp_offset":
             u = sol.u0
@@ -244,6 +249,8 @@ class LayeredLoop:
             u, changed = self.mpc.project(sol.u0 + v, contact)
             self.stats.projections += int(changed)
         f_des = u.reshape(4, 3)
+        if self.observer is not None:
+            self.observer.applied(u)
         self.mpc_margin_N = sol.margin_N
         # an inequality of the first input (8 cone rows, 6 bounds) is active (trap 7)
         self.mpc_active = sol.first_active
