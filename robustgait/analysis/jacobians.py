@@ -74,14 +74,20 @@ def step_jacobians(
 
 
 def first_input_at_active_set(
-    loop: TemplateLoop, k: int, qp: QPResult, z: np.ndarray, dv: np.ndarray | None = None
+    loop: TemplateLoop,
+    k: int,
+    qp: QPResult,
+    z: np.ndarray,
+    dv: np.ndarray | None = None,
+    w_hat: np.ndarray | None = None,
 ) -> np.ndarray:
     """pi(k, z) (12,), the MPC's first input with the active set of ``qp`` held fixed (any
-    dtype, for complex steps); ``dv`` changes its tracked horizontal velocity
-    (``ConvexMPC.velocity_reference_gain``)."""
+    dtype, for complex steps); ``dv`` changes its tracked horizontal velocity and ``w_hat``
+    (3,) is a force its prediction holds (``ConvexMPC.cost_offset``)."""
     data = loop.mpc.build(k, z[:NX], z[NX:].reshape(2, 2))
-    if dv is not None:
-        data = dataclasses.replace(data, g=data.g - loop.mpc.velocity_reference_gain @ dv)
+    dg = loop.mpc.cost_offset(dv, w_hat)
+    if dg is not None:
+        data = dataclasses.replace(data, g=data.g + dg)
     return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
 
 
@@ -94,16 +100,30 @@ def input_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> n
     ])  # fmt: skip
 
 
+def _offset_jacobians(loop, Z, qps, of) -> np.ndarray:
+    """(M, 12, 2): d u_k / d p of the first input at the orbit's active set, for a horizontal
+    pair p entering the QP's cost as ``of(p)`` gives it (keyword arguments of
+    :func:`first_input_at_active_set`)."""
+    return np.stack([
+        complex_step_jacobian(
+            lambda p, k=k: first_input_at_active_set(loop, k, qps[k], Z[k], **of(p)), np.zeros(2)
+        )
+        for k in range(loop.M)
+    ])  # fmt: skip
+
+
 def reference_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
     """J (M, 12, 2): d u_k / d dv of the MPC's first input with respect to a change dv of its
     tracked horizontal velocity, by complex steps through the KKT system at the orbit's
     active set (as :func:`input_jacobians`)."""
-    return np.stack([
-        complex_step_jacobian(
-            lambda dv, k=k: first_input_at_active_set(loop, k, qps[k], Z[k], dv), np.zeros(2)
-        )
-        for k in range(loop.M)
-    ])  # fmt: skip
+    return _offset_jacobians(loop, Z, qps, lambda p: {"dv": p})
+
+
+def disturbance_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
+    """J_w (M, 12, 2): d u_k / d w_hat_xy of the MPC's first input with respect to the
+    horizontal force its prediction holds (``ConvexMPC.disturbance_gain``), as
+    :func:`reference_jacobians`."""
+    return _offset_jacobians(loop, Z, qps, lambda p: {"w_hat": np.concatenate([p, p[:1] * 0])})
 
 
 def foothold_lift(loop: TemplateLoop, x0: np.ndarray) -> np.ndarray:
