@@ -26,14 +26,20 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
 from robustgait.analysis.certify import certify, closed_loop_multipliers
 from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, shaped
 from robustgait.analysis.foothold_channel import FootholdDesign, applied_loop, foothold_design
-from robustgait.analysis.jacobians import input_jacobians, reference_jacobians
+from robustgait.analysis.jacobians import (
+    disturbance_jacobians,
+    input_jacobians,
+    reference_jacobians,
+)
 from robustgait.analysis.lmi import SynthesisResult, synthesize
+from robustgait.analysis.observer_channel import ObserverDesign, feedforward_split, observer_design
 from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
 from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.analysis.tune import survival_output
@@ -84,13 +90,22 @@ def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, prog
     )
 
 
-def survival_law_output(
-    spec: GaitSpec, gait: Artifact, S: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """C_k (M, 15, n_law) of the tune stage's survival output (velocity, attitude,
-    foothold-to-hip reach and the MPC's stance forces, each in its ``[tune]`` budget) in the
-    law's coordinates, D_k (M, 15, 12): how the robust term v adds to the force rows, and J_k
-    (M, 12, 2): how the MPC's first input answers a change of its tracked velocity."""
+class LawChannels(NamedTuple):
+    """The survival output in the law's coordinates and how each correction channel enters
+    the MPC's first input on the orbit (:func:`survival_law_output`)."""
+
+    C: np.ndarray  # (M, 15, n_law) the tune stage's survival output
+    D: np.ndarray  # (M, 15, 12) how a change of the first input adds to its force rows
+    J_ref: np.ndarray  # (M, 12, 2) d u / d dv, a change of the tracked velocity
+    J_w: np.ndarray  # (M, 12, 2) d u / d w_hat_xy, a force the prediction holds
+    F_ff: np.ndarray  # (M, 12, 2) the observer's feedforward at share 1
+
+
+def survival_law_output(spec: GaitSpec, gait: Artifact, S: np.ndarray) -> LawChannels:
+    """C_k of the tune stage's survival output (velocity, attitude, foothold-to-hip reach and
+    the MPC's stance forces, each in its ``[tune]`` budget) in the law's coordinates, D_k: how
+    the robust term v adds to the force rows, and the Jacobians of the MPC's first input with
+    respect to its tracked velocity and to a predicted force (:class:`LawChannels`)."""
     Z = gait["z_aug"]
     loop = template_loop(spec)
     qps = [loop.mpc.solve(k, Z[k, :NX], Z[k, NX:].reshape(2, 2)).qp for k in range(loop.M)]
@@ -100,7 +115,11 @@ def survival_law_output(
     C = survival_output(Z, legs, hips, budgets, input_jacobians(loop, Z, qps))
     if S.shape[0] < S.shape[1]:
         C = C @ invariance.lift(S.shape[1])
-    return C, force_selection(legs, budgets), reference_jacobians(loop, Z, qps)
+    contact = np.array([loop.sched.contact(k) for k in range(loop.M)])
+    return LawChannels(
+        C, force_selection(legs, budgets), reference_jacobians(loop, Z, qps),
+        disturbance_jacobians(loop, Z, qps), feedforward_split(contact),
+    )  # fmt: skip
 
 
 def survival_bar(C: np.ndarray, Lambda: np.ndarray) -> np.ndarray:
@@ -164,6 +183,32 @@ def periodic_group(best: PeriodicGain, data: dict[str, np.ndarray], meaning: str
     )
 
 
+def observer_group(spec: GaitSpec, A, B, E, ch: LawChannels) -> tuple[Group, ObserverDesign]:
+    """``periodic_observer``: the certified survival norm of the normal MPC predicting with a
+    disturbance observer's estimate, on the grid of filter gain and feedforward share
+    (:mod:`robustgait.analysis.observer_channel`)."""
+    G, a = survival_disturbance(spec, E)
+    scale = np.asarray(tune_norm(spec).w_scale_N, dtype=float)[0:2]
+    od = observer_design(A, B, G, ch.C, ch.D, ch.J_w, ch.F_ff, scale, a)
+    group = Group(
+        data={"gains": od.gains, "feedforwards": od.feedforwards, "survival_h2": od.norms,
+              "J_w": ch.J_w},
+        attrs={
+            "best_gain": od.gain,
+            "best_feedforward": od.feedforward,
+            "best_survival_h2": float(np.sqrt(od.h2.norm_sq)),
+            "rho": od.h2.rho,
+            "certified": od.h2.certified,
+            "meaning": "the certified periodic H2 norm (w -> survival output) of the normal "
+            "MPC whose prediction holds the observer's estimate w_hat (filter gain L = "
+            "gains[i]) and whose first input also cancels the share c = feedforwards[j] of it; "
+            "survival_h2[i, j], inf where not certified; J_w[k] = d u_k / d w_hat_xy",
+        },
+    )  # fmt: skip
+    group.units = {"survival_h2": "1", "J_w": "N per N"}
+    return group, od
+
+
 def foothold_group(
     spec: GaitSpec, A, B, E, C, D, Lambda_inv, S
 ) -> tuple[Group, FootholdDesign, PeriodicH2]:
@@ -214,7 +259,8 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     A_bar, B_bar, E_bar, C_bar = fl["A_bar"], fl["B_bar"], fl["E_bar"], fl["C_bar"]
     Lambda_inv = fl["Lambda_inv"]
     vidx = fl["vertices"]
-    C_surv, D_surv, J_ref = survival_law_output(spec, upstream["gait"], S)
+    ch = survival_law_output(spec, upstream["gait"], S)
+    C_surv, D_surv, J_ref = ch.C, ch.D, ch.J_ref
     if spec.synth.output == "survival":
         C_bar = survival_bar(C_surv, fl["Lambda"])
     C_perf = performance_output(C_bar, fl["Lambda"], S, spec.synth.W_x)
@@ -318,6 +364,13 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
     progress(
         f"as a change of the tracked velocity: {np.sqrt(vel.h2.norm_sq):.4f} "
         f"(rho {vel.h2.rho:.4f}, ||K_r|| {np.linalg.norm(vel.K, 2):.3g})"
+    )
+    root.groups["periodic_observer"], od = observer_group(spec, A_law, B_law, E_law, ch)
+    progress(
+        "with a disturbance observer in the MPC's prediction: "
+        + ", ".join(f"L {L:g} {n:.4f}" for L, n in zip(od.gains, od.norms[:, 0], strict=True))
+        + f" (c 0); the grid's least {np.sqrt(od.h2.norm_sq):.4f} at L {od.gain:g}, "
+        f"c {od.feedforward:g}"
     )
     root.groups["periodic_foothold"], fd, h2 = foothold_group(
         spec, A_law, B_law, E_law, C_surv, D_surv, Lambda_inv, S
