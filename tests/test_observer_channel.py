@@ -15,6 +15,7 @@ from robustgait.analysis.jacobians import disturbance_jacobians
 from robustgait.analysis.observer_channel import feedforward_split, observer_design, observer_loop
 from robustgait.control.robust_law import RobustLaw
 from robustgait.model.srb import NX
+from tests.reference.mpc import solve_differences
 
 
 def _contact(loop) -> np.ndarray:
@@ -27,15 +28,10 @@ def test_disturbance_jacobians_match_central_differences_of_the_solver(loop, orb
     Z = orbit.Z
     J = disturbance_jacobians(loop, Z, [s.qp for s in orbit.solutions])
     assert J.shape == (loop.M, 12, 2)
-    h = 1e-3
     for k in (0, 17, 44):
-        x, st = Z[k, :NX], Z[k, NX:].reshape(2, 2)
-        for j in range(2):
-            e = np.zeros(3)
-            e[j] = h
-            up = loop.mpc.solve(k, x, st, disturbance=e).u0
-            dn = loop.mpc.solve(k, x, st, disturbance=-e).u0
-            np.testing.assert_allclose(J[k][:, j], (up - dn) / (2 * h), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(
+            J[k], solve_differences(loop, Z, k, "disturbance", 3, 1e-3), rtol=1e-6, atol=1e-6
+        )
     # the MPC pushes against a predicted force with its stance legs (0.13 of it at the
     # paper's weights, on the fixture's spec)
     share = np.array([J[k].reshape(4, 3, 2)[:, 0, 0].sum() for k in range(loop.M)])

@@ -15,6 +15,7 @@ from robustgait.analysis.certify.periodic import periodic_product, spectral_radi
 from robustgait.analysis.jacobians import reference_jacobians
 from robustgait.model.schedule import reference_horizon
 from robustgait.model.srb import NX
+from tests.reference.mpc import solve_differences
 from tests.reference.period_map import template_period_map
 
 
@@ -43,15 +44,10 @@ def test_reference_jacobians_match_central_differences_of_the_solver(loop, orbit
     the loops use (daqp, compiled path), at three samples."""
     Z = orbit.Z
     J = reference_jacobians(loop, Z, [s.qp for s in orbit.solutions])
-    h = 1e-5
     for k in (0, 17, 44):
-        x, st = Z[k, :NX], Z[k, NX:].reshape(2, 2)
-        for j in range(2):
-            e = np.zeros(2)
-            e[j] = h
-            up = loop.mpc.solve(k, x, st, ref_offset=e).u0
-            dn = loop.mpc.solve(k, x, st, ref_offset=-e).u0
-            np.testing.assert_allclose(J[k][:, j], (up - dn) / (2 * h), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(
+            J[k], solve_differences(loop, Z, k, "ref_offset", 2, 1e-5), rtol=1e-6, atol=1e-6
+        )
     assert np.abs(J).max() > 1.0  # N per m/s: the channel does move the forces
 
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from robustgait.control import mpc_kernels
 from robustgait.control.mpc import ConvexMPC
+from robustgait.model.srb import NX
 
 
 def build_qp_compiled(
@@ -31,3 +32,18 @@ def build_qp_numpy(
     data = mpc.build(k, x, stance_xy)
     g = data.g if v is None else data.g - data.H[:, :6] @ v[mpc._u0_idx[k % mpc.sched.M]]
     return data.H, g
+
+
+def solve_differences(loop, Z: np.ndarray, k: int, key: str, dim: int, h: float) -> np.ndarray:
+    """(12, 2): (u0(+h e_j) - u0(-h e_j)) / 2h of the daqp solve the loops use, for the first
+    two components of the offset ``key`` of ``ConvexMPC.solve`` (of length ``dim``): the
+    independent check of an input Jacobian through the KKT system."""
+    x, st = Z[k, :NX], Z[k, NX:].reshape(2, 2)
+    cols = []
+    for j in range(2):
+        e = np.zeros(dim)
+        e[j] = h
+        up = loop.mpc.solve(k, x, st, **{key: e}).u0
+        dn = loop.mpc.solve(k, x, st, **{key: -e}).u0
+        cols.append((up - dn) / (2 * h))
+    return np.stack(cols, axis=1)
