@@ -24,15 +24,20 @@ whose H2 norm (:func:`~robustgait.analysis.certify.periodic_h2.periodic_h2`, cer
 posteriori) is the same survival norm as ``h2_periodic``'s, so the channels compare on one
 number. The filter gain L and the share c are not in the LMIs; :func:`observer_design` grids
 them, the search being two bounded numbers whose whole trade-off is worth recording.
+
+On that loop a force term v = K Lambda_inv_k dz can be designed as ``h2_periodic`` is on the
+normal MPC (:func:`observer_force_gain`): the correction redesigned on top of the observer.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, shaped
+from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
 
 #: The grid :func:`observer_design` evaluates: filter gains L and feedforward shares c.
 GAINS = (0.05, 0.1, 0.2, 0.5, 1.0)
@@ -50,6 +55,33 @@ def feedforward_split(contact: np.ndarray) -> np.ndarray:
     return F
 
 
+class ObserverPlant(NamedTuple):
+    """The observer's loop before the force's shaping: state ``[z; w_hat]`` driven by the
+    shaped force ``w_n``, with the law's input ``B`` padded (the estimate takes no v)."""
+
+    A: np.ndarray  # (M, n+2, n+2)
+    B: np.ndarray  # (M, n+2, 12)
+    G: np.ndarray  # (M, n+2, nw)
+    C: np.ndarray  # (M, nz, n+2)
+
+
+def observer_plant(A, B, G, C, D, J, F, gain: float, feedforward: float, scale_xy) -> ObserverPlant:
+    """The module text's system with w_n as its input: z_{k+1} = A_k z + B_k (J_k + c F_k) w_hat
+    + G_k w_n, w_hat_{k+1} = (1 - L) w_hat + L diag(scale_xy) [I 0] w_n, y = C z + D (J + c F)
+    w_hat. Shapes as in :func:`observer_loop`."""
+    M, n, nw = A.shape[0], A.shape[1], G.shape[2]
+    to_u = J + feedforward * F
+    A_p = np.zeros((M, n + 2, n + 2))
+    A_p[:, :n, :n] = A
+    A_p[:, :n, n:] = np.einsum("kij,kjl->kil", B, to_u)
+    A_p[:, n:, n:] = (1.0 - gain) * np.eye(2)
+    G_p = np.concatenate([G, np.zeros((M, 2, nw))], axis=1)
+    G_p[:, n:, 0:2] = gain * np.diag(np.asarray(scale_xy, dtype=float))
+    B_p = np.concatenate([B, np.zeros((M, 2, B.shape[2]))], axis=1)
+    C_p = np.concatenate([C, np.einsum("kij,kjl->kil", D, to_u)], axis=2)
+    return ObserverPlant(A_p, B_p, G_p, C_p)
+
+
 def observer_loop(
     A: np.ndarray,
     B: np.ndarray,
@@ -63,20 +95,28 @@ def observer_loop(
     scale_xy: np.ndarray,
     a: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, G, C) of the module text's periodic system: A (M,n,n), B (M,n,12), G (M,n,3)
-    = E diag(w_scale), C (M,nz,n), D (M,nz,12), J and F (M,12,2), scale_xy (2,) in N."""
-    Fa, Ga, Ca = shaped(A, G, C, a)
-    M, n, nw = A.shape[0], A.shape[1], G.shape[2]
-    N = Fa.shape[1]
-    to_u = J + feedforward * F
-    A_o = np.zeros((M, N + 2, N + 2))
-    A_o[:, :N, :N] = Fa
-    A_o[:, :n, N:] = np.einsum("kij,kjl->kil", B, to_u)
-    A_o[:, N:, n : n + 2] = gain * np.diag(np.asarray(scale_xy, dtype=float))
-    A_o[:, N:, N:] = (1.0 - gain) * np.eye(2)
-    G_o = np.concatenate([Ga, np.zeros((M, 2, nw))], axis=1)
-    C_o = np.concatenate([Ca, np.einsum("kij,kjl->kil", D, to_u)], axis=2)
-    return A_o, G_o, C_o
+    """(A, G, C) of the module text's periodic system, state ``[z; w_n; w_hat]``: A (M,n,n),
+    B (M,n,12), G (M,n,3) = E diag(w_scale), C (M,nz,n), D (M,nz,12), J and F (M,12,2),
+    scale_xy (2,) in N. It is :func:`observer_plant` shaped, its states reordered."""
+    p = observer_plant(A, B, G, C, D, J, F, gain, feedforward, scale_xy)
+    A_s, G_s, C_s = shaped(p.A, p.G, p.C, a)
+    n = A.shape[1]
+    order = np.r_[0:n, n + 2 : A_s.shape[1], n : n + 2]  # [z; w_hat; w_n] -> [z; w_n; w_hat]
+    return A_s[:, order][:, :, order], G_s[:, order], C_s[:, :, order]
+
+
+def observer_force_gain(
+    A, B, G, C, D, J, F, Lambda_inv, gain: float, feedforward: float, scale_xy, a: float,
+    maxiter: int = 300,
+) -> PeriodicGain:
+    """The force term v = K Lambda_inv_k dz of least certified periodic H2 norm on the loop
+    with the observer (controller ``h2_observer``): :func:`~robustgait.analysis.periodic_gain.
+    periodic_h2_gain` on :func:`observer_plant`, K seeing the law's error only."""
+    p = observer_plant(A, B, G, C, D, J, F, gain, feedforward, scale_xy)
+    M = A.shape[0]
+    Li = np.asarray(Lambda_inv)[:M]
+    Li_p = np.concatenate([Li, np.zeros((M, Li.shape[1], 2))], axis=2)
+    return periodic_h2_gain(p.A, p.B, p.G, p.C, D, Li_p, a, maxiter)
 
 
 @dataclass(frozen=True)

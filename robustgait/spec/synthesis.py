@@ -175,6 +175,21 @@ class Synth(_Frozen):
         description="h2_foothold: rms budget of the touchdown offset in the survival output "
         "(m, Bryson's rule); 0: no offset rows, only the reach rows price it",
     )
+    observer_gain: float = Field(
+        0.2,
+        gt=0,
+        le=1,
+        description="h2_observer: the filter gain L of the disturbance observer the force term "
+        "is designed with and applied with (validate.observer_gain sets the plain observer "
+        "controller's)",
+    )
+    observer_feedforward: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="h2_observer: the share c of the observer's estimate cancelled on the "
+        "first input in that design (validate.observer_feedforward: the plain observer's)",
+    )
     output: Literal["paper", "survival"] = Field(
         "paper",
         description="paper: z = r (plus the W_x rows), eq. (9)'s C; survival: the tune stage's "

@@ -39,7 +39,12 @@ from robustgait.analysis.jacobians import (
     reference_jacobians,
 )
 from robustgait.analysis.lmi import SynthesisResult, synthesize
-from robustgait.analysis.observer_channel import ObserverDesign, feedforward_split, observer_design
+from robustgait.analysis.observer_channel import (
+    ObserverDesign,
+    feedforward_split,
+    observer_design,
+    observer_force_gain,
+)
 from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
 from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.analysis.tune import survival_output
@@ -209,6 +214,29 @@ def observer_group(spec: GaitSpec, A, B, E, ch: LawChannels) -> tuple[Group, Obs
     return group, od
 
 
+def observer_bound_group(
+    spec: GaitSpec, A, B, E, ch: LawChannels, Lambda_inv
+) -> tuple[Group, PeriodicGain]:
+    """``periodic_observer_bound``: the force term of least periodic H2 norm to the survival
+    output on the loop with the observer at ``synth.observer_gain`` / ``observer_feedforward``
+    (controller ``h2_observer``; :func:`~robustgait.analysis.observer_channel.
+    observer_force_gain`). The observer's L and c are stored beside K: the law applies both."""
+    G, a = survival_disturbance(spec, E)
+    scale = np.asarray(tune_norm(spec).w_scale_N, dtype=float)[0:2]
+    L, c = spec.synth.observer_gain, spec.synth.observer_feedforward
+    best = observer_force_gain(A, B, G, ch.C, ch.D, ch.J_w, ch.F_ff, Lambda_inv, L, c, scale, a)
+    group = periodic_group(
+        best,
+        {"observer_gain": np.asarray(L), "observer_feedforward": np.asarray(c)},
+        "the least periodic H2 norm (w -> survival output) of a force term v = K Lambda_inv_k "
+        "dz added to the normal MPC predicting with a disturbance observer's estimate (filter "
+        "gain observer_gain, feedforward share observer_feedforward); without the size limit",
+    )
+    group.units = {"K": "N per Floquet-coordinate unit", "observer_gain": "1",
+                   "observer_feedforward": "1"}  # fmt: skip
+    return group, best
+
+
 def foothold_group(
     spec: GaitSpec, A, B, E, C, D, Lambda_inv, S
 ) -> tuple[Group, FootholdDesign, PeriodicH2]:
@@ -371,6 +399,14 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         + ", ".join(f"L {L:g} {n:.4f}" for L, n in zip(od.gains, od.norms[:, 0], strict=True))
         + f" (c 0); the grid's least {np.sqrt(od.h2.norm_sq):.4f} at L {od.gain:g}, "
         f"c {od.feedforward:g}"
+    )
+    root.groups["periodic_observer_bound"], ob = observer_bound_group(
+        spec, A_law, B_law, E_law, ch, Lambda_inv
+    )
+    progress(
+        f"a force term designed on that loop (L {spec.synth.observer_gain:g}, c "
+        f"{spec.synth.observer_feedforward:g}): {np.sqrt(ob.h2.norm_sq):.4f} (rho "
+        f"{ob.h2.rho:.4f}, ||K|| {np.linalg.norm(ob.K, 2):.3g}, {ob.iterations} iterations)"
     )
     root.groups["periodic_foothold"], fd, h2 = foothold_group(
         spec, A_law, B_law, E_law, C_surv, D_surv, Lambda_inv, S

@@ -15,6 +15,11 @@ constant K of v = K Lambda_inv_k dz that minimizes the tune stage's certified pe
 (w -> survival output) of the closed loop, the correction redesigned on the tuned MPC. It is
 applied exactly as the LMI gains are.
 
+``h2_observer`` is the observer's loop with a force term designed on it: the normal MPC
+predicting with the disturbance observer's estimate (at the L and c of ``synth.observer_*``,
+stored with the gain) plus v = K Lambda_inv_k dz of least periodic H2 norm on that loop
+(``synth.h5/periodic_observer_bound``, ``analysis/observer_channel.py``).
+
 ``damper`` is the obvious alternative a synthesis must beat: a horizontal force
 ``-d (rdot - rdot*_k)`` on the COM (``validate.damper_Ns_per_m``), split equally over the
 stance legs and limited in size like the robust terms (``validate.v_max_N``). It is written
@@ -42,8 +47,11 @@ FOOTHOLD = "h2_foothold"
 VELOCITY = "h2_velocity"
 #: The normal MPC predicting with a disturbance observer's estimate (``validate.observer_*``).
 OBSERVER = "observer"
+#: A force term of least periodic H2 norm on the observer's loop (``periodic_observer_bound``).
+OBSERVER_FORCE = "h2_observer"
 CONTROLLERS = (
-    "normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, VELOCITY, OBSERVER, *RMPC_CONTROLLERS
+    "normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, VELOCITY, OBSERVER, OBSERVER_FORCE,
+    *RMPC_CONTROLLERS,
 )  # fmt: skip
 #: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
 #: need ``robustgait train-rmpc`` first and are named explicitly).
@@ -56,6 +64,7 @@ SYNTH_GAINS = {
     PERIODIC: "periodic_bound",
     FOOTHOLD: "periodic_foothold",
     VELOCITY: "periodic_velocity",
+    OBSERVER_FORCE: "periodic_observer_bound",
 }
 #: Stance legs that share the damper's force (a trot has two on the ground at every sample).
 STANCE_LEGS = 2
@@ -131,10 +140,15 @@ def laws_from_artifacts(
 
 def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
     """The RobustLaw fields of a controller's channel beyond the force term: the foothold's
-    predictor (``h2_foothold``), or the tracked velocity's gain in place of the force gain
-    (``h2_velocity``); none for the others."""
+    predictor (``h2_foothold``), the observer the gain was designed with (``h2_observer``),
+    or the tracked velocity's gain in place of the force gain (``h2_velocity``); none for the
+    others."""
     if c == FOOTHOLD:
         return {"foothold": gains["predictor"], "foothold_max_m": spec.validation.foothold_max_m}
+    if c == OBSERVER_FORCE:
+        return {"observer_gain": float(gains["observer_gain"]),
+                "observer_feedforward": float(gains["observer_feedforward"]),
+                "observer_max_N": spec.validation.observer_max_N}  # fmt: skip
     if c == VELOCITY:
         K = gains["K"]
         return {"K": np.zeros((12, K.shape[1])), "K_ref": K,
