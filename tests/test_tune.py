@@ -202,15 +202,28 @@ def test_the_stage_chain_starts_with_tune() -> None:
     assert ORDER[0] == "tune" and gait.UPSTREAM == ("tune",)
 
 
+#: How closely the paper's gains are reproduced, relative to the largest entry: the reference
+#: was recorded with OpenBLAS's Haswell kernel, and with that kernel (OPENBLAS_CORETYPE=Haswell)
+#: main reproduces it bit for bit. With the AVX-512 kernel of another machine the upstream
+#: artifacts agree to 3e-14, and the interior-point SDPs amplify that rounding: measured
+#: 2026-12-24, h2 K 5.0e-8 and mu 6.8e-10, H-inf mu 6.5e-8 and K 4.0e-3 (its K is determined
+#: only that well: ||K|| 2.4e3 against mu 1.25). A changed design variable moves mu by far
+#: more (W_v +1 % moves h2 mu by 5e-3 and H-inf mu by 8e-3, relative), so mu carries the
+#: claim and K is checked as far as the LMI determines it.
+PAPER_RTOL = {"h2_K": 1e-6, "h2_mu": 1e-6, "hinf_mu": 1e-6, "hinf_K": 2e-2}
+
+
 def test_paper_spec_reproduces_the_paper_gains(pipeline: Path) -> None:
-    """The paper's spec (no search) gives the gains main gave before the tune stage existed."""
+    """The paper's spec (no search) gives the gains main gave before the tune stage existed,
+    to what the LMIs determine across BLAS kernels (:data:`PAPER_RTOL`)."""
     ref = np.load(ROOT / "tests" / "data" / "paper_gains.npz")
     with h5py.File(pipeline / "synth.h5") as h:
         for norm in ("h2", "hinf"):
-            K = h[f"{norm}/K"][()]
-            assert np.abs(K - ref[f"{norm}_K"]).max() <= 1e-9 * max(
-                1.0, np.abs(ref[f"{norm}_K"]).max()
-            )
+            got = {"K": h[f"{norm}/K"][()], "mu": h[norm].attrs["mu"]}
+            for what, value in got.items():
+                key = f"{norm}_{what}"
+                scale = float(np.abs(ref[key]).max())
+                assert np.abs(value - ref[key]).max() <= PAPER_RTOL[key] * scale, key
     with h5py.File(pipeline / "tune.h5") as h:
         assert not h.attrs["search"] and h.attrs["evaluations"] == 1
 
