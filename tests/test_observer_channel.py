@@ -73,11 +73,12 @@ def test_the_observer_loop_is_the_template_with_the_observer(
     worst = size = 0.0
     for i in range(2 * M):
         k = i % M
-        w = scale * s[n : n + 3]  # the force of this sample, the shaped system's state
+        w = scale * s[n + 2 : n + 5]  # the force of this sample, the shaped system's state
         w_hat = obs.update(i * dt, z[:NX])
         if i:
             size = max(size, np.abs(s[:n]).max())
-            worst = max(worst, np.abs(z - Z[k] - s[:n]).max(), np.abs(w_hat[:2] - s[-2:]).max())
+            estimate_error = np.abs(w_hat[:2] - s[n : n + 2]).max()
+            worst = max(worst, np.abs(z - Z[k] - s[:n]).max(), estimate_error)
         v = law(k, z) + law.observer_force(k, w_hat)
         u = loop.mpc.solve(k, z[:NX], z[NX:].reshape(2, 2), v_offset=v, disturbance=w_hat).u0
         obs.applied(u)

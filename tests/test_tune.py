@@ -205,7 +205,7 @@ def test_the_stage_chain_starts_with_tune() -> None:
 #: How closely the paper's gains are reproduced, relative to the largest entry: the reference
 #: was recorded with OpenBLAS's Haswell kernel, and with that kernel (OPENBLAS_CORETYPE=Haswell)
 #: main reproduces it bit for bit. With the AVX-512 kernel of another machine the upstream
-#: artifacts agree to 3e-14, and the interior-point SDPs amplify that rounding: measured
+#: artifacts agree to 4e-12 (Lambda_inv; A_cl to 3e-14), and the SDPs amplify that: measured
 #: 2026-12-24, h2 K 5.0e-8 and mu 6.8e-10, H-inf mu 6.5e-8 and K 4.0e-3 (its K is determined
 #: only that well: ||K|| 2.4e3 against mu 1.25). A changed design variable moves mu by far
 #: more (W_v +1 % moves h2 mu by 5e-3 and H-inf mu by 8e-3, relative), so mu carries the

@@ -13,11 +13,12 @@ With the force shaped as in the tune stage's norm (state ``[z; w]``, w = diag(w_
 the exact linearization (eq. 9) becomes the periodic system
 
 .. math::
-    \\begin{bmatrix} z \\\\ w_n \\\\ \\hat w \\end{bmatrix}_{k+1} =
-    \\begin{bmatrix} A_k & G_k & B_k (J_k + c F_k) \\\\ 0 & a I & 0 \\\\
-                     0 & L\\,\\mathrm{diag}(w_{scale,xy})\\,[I\\;0] & (1 - L) I \\end{bmatrix}
-    \\begin{bmatrix} z \\\\ w_n \\\\ \\hat w \\end{bmatrix}_k
-    + \\begin{bmatrix} 0 \\\\ \\sqrt{1-a^2}\\, I \\\\ 0 \\end{bmatrix} \\xi_k ,
+    \\begin{bmatrix} z \\\\ \\hat w \\\\ w_n \\end{bmatrix}_{k+1} =
+    \\begin{bmatrix} A_k & B_k (J_k + c F_k) & G_k \\\\
+                     0 & (1 - L) I & L\\,\\mathrm{diag}(w_{scale,xy})\\,[I\\;0] \\\\
+                     0 & 0 & a I \\end{bmatrix}
+    \\begin{bmatrix} z \\\\ \\hat w \\\\ w_n \\end{bmatrix}_k
+    + \\begin{bmatrix} 0 \\\\ 0 \\\\ \\sqrt{1-a^2}\\, I \\end{bmatrix} \\xi_k ,
     \\qquad y_k = C_k z_k + D_k (J_k + c F_k) \\hat w_k ,
 
 whose H2 norm (:func:`~robustgait.analysis.certify.periodic_h2.periodic_h2`, certified a
@@ -38,6 +39,7 @@ import numpy as np
 
 from robustgait.analysis.certify.periodic_h2 import PeriodicH2, periodic_h2, shaped
 from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
+from robustgait.control.disturbance_observer import stance_split
 
 #: The grid :func:`observer_design` evaluates: filter gains L and feedforward shares c.
 GAINS = (0.05, 0.1, 0.2, 0.5, 1.0)
@@ -47,12 +49,7 @@ FEEDFORWARDS = (0.0, 0.25, 0.5, 0.75, 1.0)
 def feedforward_split(contact: np.ndarray) -> np.ndarray:
     """F (M, 12, 2): -w_xy split equally over the stance legs of each sample (the observer's
     feedforward at share 1), as ``RobustLaw.observer_force`` applies it."""
-    contact = np.asarray(contact, dtype=bool)
-    F = np.zeros((contact.shape[0], 12, 2))
-    for k, legs in enumerate(contact):
-        for leg in np.flatnonzero(legs):
-            F[k, 3 * leg : 3 * leg + 2] = -np.eye(2) / max(int(legs.sum()), 1)
-    return F
+    return np.stack([stance_split(legs) for legs in np.asarray(contact, dtype=bool)])
 
 
 class ObserverPlant(NamedTuple):
@@ -95,14 +92,11 @@ def observer_loop(
     scale_xy: np.ndarray,
     a: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, G, C) of the module text's periodic system, state ``[z; w_n; w_hat]``: A (M,n,n),
+    """(A, G, C) of the module text's periodic system, state ``[z; w_hat; w_n]``: A (M,n,n),
     B (M,n,12), G (M,n,3) = E diag(w_scale), C (M,nz,n), D (M,nz,12), J and F (M,12,2),
-    scale_xy (2,) in N. It is :func:`observer_plant` shaped, its states reordered."""
+    scale_xy (2,) in N. It is :func:`observer_plant` with the force shaped."""
     p = observer_plant(A, B, G, C, D, J, F, gain, feedforward, scale_xy)
-    A_s, G_s, C_s = shaped(p.A, p.G, p.C, a)
-    n = A.shape[1]
-    order = np.r_[0:n, n + 2 : A_s.shape[1], n : n + 2]  # [z; w_hat; w_n] -> [z; w_n; w_hat]
-    return A_s[:, order][:, :, order], G_s[:, order], C_s[:, :, order]
+    return shaped(p.A, p.G, p.C, a)
 
 
 def observer_force_gain(

@@ -52,3 +52,14 @@ class DisturbanceObserver:
             raise RuntimeError("DisturbanceObserver.applied before update")
         t, v = self._now
         self._last = (t, v, np.asarray(u, dtype=float).reshape(4, 3)[:, 0:2].sum(axis=0))
+
+
+def stance_split(legs: np.ndarray) -> np.ndarray:
+    """(12, 2): -w_xy split equally over the stance legs ``legs`` (4,) bool, the observer's
+    feedforward at share 1 (:meth:`~robustgait.control.robust_law.RobustLaw.observer_force`
+    applies it; the analysis linearizes it)."""
+    legs = np.asarray(legs, dtype=bool)
+    F = np.zeros((12, 2))
+    for leg in np.flatnonzero(legs):
+        F[3 * leg : 3 * leg + 2] = -np.eye(2) / max(int(legs.sum()), 1)
+    return F

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from robustgait.control.disturbance_observer import DisturbanceObserver
+from robustgait.control.disturbance_observer import DisturbanceObserver, stance_split
 from robustgait.jit import kernel
 
 if TYPE_CHECKING:  # vertex_policy imports the MPC, whose kernels import this module
@@ -152,10 +152,7 @@ class RobustLaw:
     def observer_force(self, k: int, w_hat: np.ndarray) -> np.ndarray:
         """(12,): -c w_hat_xy split equally over the stance legs of sample k, the share
         ``observer_feedforward`` of the estimate cancelled on the first input (added to v)."""
-        f = np.zeros((4, 3))
-        legs = self.contact[k % self.M]
-        f[legs, 0:2] = -self.observer_feedforward * w_hat[0:2] / max(int(legs.sum()), 1)
-        return f.reshape(-1)
+        return self.observer_feedforward * (stance_split(self.contact[k % self.M]) @ w_hat[0:2])
 
     def floquet(self, k: int, z: np.ndarray) -> np.ndarray:
         """Lambda_inv_k S (z - z*_k): the error in the Floquet coordinates the gains act on."""

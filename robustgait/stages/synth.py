@@ -140,6 +140,12 @@ def survival_disturbance(spec: GaitSpec, E: np.ndarray) -> tuple[np.ndarray, flo
     return E * np.asarray(norm.w_scale_N)[None, None, :], norm.correlation
 
 
+def observer_disturbance(spec: GaitSpec, E: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """:func:`survival_disturbance` and the horizontal force scale (N) the observer reads."""
+    G, a = survival_disturbance(spec, E)
+    return G, a, np.asarray(tune_norm(spec).w_scale_N, dtype=float)[0:2]
+
+
 def survival_norms(
     spec: GaitSpec, A, B, E, C, D, Lambda_inv, gains: dict[str, np.ndarray]
 ) -> tuple[dict[str, float], PeriodicGain]:
@@ -192,8 +198,7 @@ def observer_group(spec: GaitSpec, A, B, E, ch: LawChannels) -> tuple[Group, Obs
     """``periodic_observer``: the certified survival norm of the normal MPC predicting with a
     disturbance observer's estimate, on the grid of filter gain and feedforward share
     (:mod:`robustgait.analysis.observer_channel`)."""
-    G, a = survival_disturbance(spec, E)
-    scale = np.asarray(tune_norm(spec).w_scale_N, dtype=float)[0:2]
+    G, a, scale = observer_disturbance(spec, E)
     od = observer_design(A, B, G, ch.C, ch.D, ch.J_w, ch.F_ff, scale, a)
     group = Group(
         data={"gains": od.gains, "feedforwards": od.feedforwards, "survival_h2": od.norms,
@@ -221,8 +226,7 @@ def observer_bound_group(
     output on the loop with the observer at ``synth.observer_gain`` / ``observer_feedforward``
     (controller ``h2_observer``; :func:`~robustgait.analysis.observer_channel.
     observer_force_gain`). The observer's L and c are stored beside K: the law applies both."""
-    G, a = survival_disturbance(spec, E)
-    scale = np.asarray(tune_norm(spec).w_scale_N, dtype=float)[0:2]
+    G, a, scale = observer_disturbance(spec, E)
     L, c = spec.synth.observer_gain, spec.synth.observer_feedforward
     best = observer_force_gain(A, B, G, ch.C, ch.D, ch.J_w, ch.F_ff, Lambda_inv, L, c, scale, a)
     group = periodic_group(

@@ -99,11 +99,9 @@ def laws_from_artifacts(
             laws[c] = RobustLaw.zero(Z, contact)
             continue
         if c == OBSERVER:
-            laws[c] = dataclasses.replace(
-                RobustLaw.zero(Z, contact), name=c, observer_gain=spec.validation.observer_gain,
-                observer_max_N=spec.validation.observer_max_N,
-                observer_feedforward=spec.validation.observer_feedforward,
-            )  # fmt: skip
+            va = spec.validation
+            fields = observer_fields(va.observer_gain, va.observer_feedforward, spec)
+            laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, **fields)
             continue
         if c in RMPC_CONTROLLERS:
             net = network_of_artifact(arts[c])
@@ -138,6 +136,13 @@ def laws_from_artifacts(
     return laws
 
 
+def observer_fields(gain, feedforward, spec: GaitSpec) -> dict:
+    """The RobustLaw fields of a disturbance observer of filter gain L and feedforward share c,
+    clipped at ``validate.observer_max_N``."""
+    return {"observer_gain": float(gain), "observer_feedforward": float(feedforward),
+            "observer_max_N": spec.validation.observer_max_N}  # fmt: skip
+
+
 def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
     """The RobustLaw fields of a controller's channel beyond the force term: the foothold's
     predictor (``h2_foothold``), the observer the gain was designed with (``h2_observer``),
@@ -146,9 +151,7 @@ def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> d
     if c == FOOTHOLD:
         return {"foothold": gains["predictor"], "foothold_max_m": spec.validation.foothold_max_m}
     if c == OBSERVER_FORCE:
-        return {"observer_gain": float(gains["observer_gain"]),
-                "observer_feedforward": float(gains["observer_feedforward"]),
-                "observer_max_N": spec.validation.observer_max_N}  # fmt: skip
+        return observer_fields(gains["observer_gain"], gains["observer_feedforward"], spec)
     if c == VELOCITY:
         K = gains["K"]
         return {"K": np.zeros((12, K.shape[1])), "K_ref": K,
