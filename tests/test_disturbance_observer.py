@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,3 +91,50 @@ def test_the_observer_on_the_orbit_is_the_normal_mpc(spec, loop, orbit) -> None:
 def test_the_observer_rejects_a_gain_outside_the_unit_interval() -> None:
     with pytest.raises(ValueError, match="gain"):
         DisturbanceObserver(1.5, 60.0, 12.0)
+
+
+def _estimates(obs: DisturbanceObserver, residuals: np.ndarray, dt: float = 0.01) -> np.ndarray:
+    """The observer's x-y estimates fed the residuals (N) directly: each sample's velocity
+    step is the residual's m dv / dt with no applied force."""
+    v, out = np.zeros(2), []
+    for i, r in enumerate(residuals):
+        x = np.zeros(NX)
+        x[3:5] = v
+        out.append(obs.update(i * dt, x)[0:2])
+        obs.applied(np.zeros(12))
+        v = v + np.asarray(r) * dt / obs.mass_kg
+    return np.array(out)
+
+
+def test_the_innovation_limit_passes_a_slow_force_and_bounds_an_impact() -> None:
+    """Innovation limit 20 N, L 0.2: a 0.5 N-per-sample ramp to 30 N is estimated exactly as
+    by the linear filter (its innovation stays below 2.5 N); a single 200 N sample moves the
+    estimate by L * 20 = 4 N instead of 40 N; without a limit the filter is the linear one."""
+    ramp = np.stack([np.minimum(0.5 * np.arange(200), 30.0), np.zeros(200)], axis=1)
+    lin = _estimates(DisturbanceObserver(0.2, 60.0, 12.0), ramp)
+    lim = _estimates(DisturbanceObserver(0.2, 60.0, 12.0, innovation_N=20.0), ramp)
+    np.testing.assert_array_equal(lin, lim)
+    assert abs(lin[-1, 0] - 30.0) < 1e-6
+    impact = np.zeros((6, 2))
+    impact[2] = (200.0, -200.0)
+    lin = _estimates(DisturbanceObserver(0.2, 60.0, 12.0), impact)
+    lim = _estimates(DisturbanceObserver(0.2, 60.0, 12.0, innovation_N=20.0), impact)
+    np.testing.assert_allclose(lin[3], [40.0, -40.0], rtol=1e-9)
+    np.testing.assert_allclose(lim[3], [4.0, -4.0], rtol=1e-9)
+    with pytest.raises(ValueError, match="innovation"):
+        DisturbanceObserver(0.2, 60.0, 12.0, innovation_N=0.0)
+
+
+def test_the_law_passes_the_innovation_limit_to_its_observer() -> None:
+    """validate.observer_innovation_N, set as on the command line, reaches the trial's
+    observer through the law's fields; a non-positive limit is a spec error."""
+    from robustgait.spec import SpecError, load_spec
+    from robustgait.validation.laws import observer_fields
+
+    gait = Path(__file__).parents[1] / "gaits" / "trot_0p5.toml"
+    s = load_spec(gait, ["validate.observer_innovation_N=25"])
+    with pytest.raises(SpecError, match="observer_innovation_N"):
+        load_spec(gait, ["validate.observer_innovation_N=-1"])
+    law = RobustLaw.zero(np.zeros((60, NX)), np.ones((60, 4), dtype=bool))
+    law = dataclasses.replace(law, name="observer", **observer_fields(0.2, 0.0, s))
+    assert law.observer(12.0).innovation_N == 25.0

@@ -17,6 +17,13 @@ each component clipped to ``max_N``, is the estimate the MPC holds constant over
 Ornstein-Uhlenbeck process of 0.5 s correlation, the horizon 44 ms. The MPC then plans its
 forces against the estimate within its cones, so its constraints stay the QP's own. The
 vertical row is left out: gravity is known, and the A1's vertical residual is mostly impacts.
+
+With ``innovation_N`` the innovation r_k - w_hat_{k-1} is clipped componentwise to that size
+before the gain (a Huber-type update): a slow force passes unchanged, while one sample's
+impact moves the estimate by at most L times the limit. On 6.25 cm blocks the A1's residual
+is impulsive (x: median |r| 9 N, p99 105 N, max 211 N over a 12 s trial; its sample-to-sample
+change 19 N rms against 7 N under the 65 N random force), so the linear filter carries the
+impacts into the plan. Below the limit the filter is the linear one the analysis designs on.
 """
 
 from __future__ import annotations
@@ -27,10 +34,15 @@ import numpy as np
 class DisturbanceObserver:
     """The filter of the module text; one per trial (it has state)."""
 
-    def __init__(self, gain: float, max_N: float, mass_kg: float) -> None:
+    def __init__(
+        self, gain: float, max_N: float, mass_kg: float, innovation_N: float | None = None
+    ) -> None:
         if not 0.0 < gain <= 1.0:
             raise ValueError(f"observer gain {gain} outside (0, 1]")
+        if innovation_N is not None and not innovation_N > 0.0:
+            raise ValueError(f"observer innovation limit {innovation_N} N is not positive")
         self.gain, self.max_N, self.mass_kg = gain, max_N, mass_kg
+        self.innovation_N = innovation_N
         self.estimate = np.zeros(3)
         self._now: tuple[float, np.ndarray] | None = None  # (t, v_xy) of the current sample
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, v_xy, f_xy)
@@ -41,7 +53,10 @@ class DisturbanceObserver:
         if self._last is not None and t_s > self._last[0]:
             t0, v0, f0 = self._last
             r = self.mass_kg * (x[3:5] - v0) / (t_s - t0) - f0
-            est = self.estimate[0:2] + self.gain * (r - self.estimate[0:2])
+            innovation = r - self.estimate[0:2]
+            if self.innovation_N is not None:
+                innovation = np.clip(innovation, -self.innovation_N, self.innovation_N)
+            est = self.estimate[0:2] + self.gain * innovation
             self.estimate[0:2] = np.clip(est, -self.max_N, self.max_N)
         self._now = (t_s, np.array(x[3:5], dtype=float))
         return self.estimate.copy()

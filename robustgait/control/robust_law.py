@@ -100,6 +100,7 @@ class RobustLaw:
     observer_gain: float | None = None
     observer_max_N: float = 60.0
     observer_feedforward: float = 0.0  # the share c of the estimate also cancelled on u_0
+    observer_innovation_N: float | None = None  # each innovation component clipped (N)
 
     @property
     def M(self) -> int:
@@ -147,7 +148,9 @@ class RobustLaw:
         """A fresh disturbance observer for one trial, or None without one."""
         if self.observer_gain is None:
             return None
-        return DisturbanceObserver(self.observer_gain, self.observer_max_N, mass_kg)
+        return DisturbanceObserver(
+            self.observer_gain, self.observer_max_N, mass_kg, self.observer_innovation_N
+        )
 
     def observer_force(self, k: int, w_hat: np.ndarray) -> np.ndarray:
         """(12,): -c w_hat_xy split equally over the stance legs of sample k, the share

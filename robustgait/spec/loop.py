@@ -72,6 +72,13 @@ class Validate(_Frozen):
         description="observer: each component of the estimated horizontal force is clipped to "
         "this (N), about what the MPC's cones let two stance legs push (0.7/sqrt 2 of m g)",
     )
+    observer_innovation_N: float | None = Field(
+        None,
+        gt=0,
+        description="observer, h2_observer: each component of the observer's innovation (the "
+        "residual minus the estimate) is clipped to this (N) before the gain, so that one "
+        "sample's impact moves the estimate by at most L times it; none: the linear filter",
+    )
     observer_feedforward: float = Field(
         0.0,
         ge=0,

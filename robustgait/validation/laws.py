@@ -138,9 +138,11 @@ def laws_from_artifacts(
 
 def observer_fields(gain, feedforward, spec: GaitSpec) -> dict:
     """The RobustLaw fields of a disturbance observer of filter gain L and feedforward share c,
-    clipped at ``validate.observer_max_N``."""
+    clipped at ``validate.observer_max_N``, its innovation at ``validate.observer_innovation_N``
+    (both controllers: the limits are not part of the linear design)."""
     return {"observer_gain": float(gain), "observer_feedforward": float(feedforward),
-            "observer_max_N": spec.validation.observer_max_N}  # fmt: skip
+            "observer_max_N": spec.validation.observer_max_N,
+            "observer_innovation_N": spec.validation.observer_innovation_N}  # fmt: skip
 
 
 def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
