@@ -32,6 +32,7 @@ from robustgait import __version__
 from robustgait.errors import UserError
 from robustgait.files import write_atomic
 from robustgait.spec import (
+    OBSERVATION_ONLY,
     STAGE_SECTIONS,
     GaitSpec,
     canonical_json,
@@ -261,10 +262,11 @@ def _differing(attrs: dict, spec: GaitSpec, stage: str) -> str:
     except json.JSONDecodeError:
         return "hash mismatch"
     sections = STAGE_SECTIONS.get(stage)
+    unhashed = {f"{s}.{k}" for s, ks in OBSERVATION_ONLY.items() for k in ks} if sections else set()
     fields = [
         f
         for f in spec_differences(old, json.loads(canonical_json(spec)))
-        if sections is None or f.split(".")[0] in sections
+        if (sections is None or f.split(".")[0] in sections) and f not in unhashed
     ]
     if not fields:
         return "hash mismatch"

@@ -165,8 +165,13 @@ def test_weights_artifact_is_checked(tmp_path, orbit, monkeypatch) -> None:
     wbc = load_spec(PAPER_SPEC, overrides=["wbc.gamma_f=1e6"])  # trained with another WBC
     with pytest.raises(ArtifactError, match=r"differs in wbc.gamma_f\)"):
         read_upstream(wbc, tmp_path, ("rmpc3",))
-    # a validate setting does not touch the network's hash
+    # a validate setting does not touch the network's hash, nor does the A1's logging switch
+    # (campaigns pass --set a1.diagnostics=false); another A1 setting does
     read_upstream(load_spec(PAPER_SPEC, overrides=["validate.v_max_N=30"]), tmp_path, ("rmpc3",))
+    read_upstream(load_spec(PAPER_SPEC, overrides=["a1.diagnostics=false"]), tmp_path, ("rmpc3",))
+    both = load_spec(PAPER_SPEC, overrides=["a1.law_start_s=1.5", "a1.diagnostics=false"])
+    with pytest.raises(ArtifactError, match=r"differs in a1.law_start_s\)"):
+        read_upstream(both, tmp_path, ("rmpc3",))
     monkeypatch.setitem(artifacts.SCHEMA_VERSIONS, "rmpc", 99)
     with pytest.raises(ArtifactError, match="schema version"):
         read_upstream(spec, tmp_path, ("rmpc3",))

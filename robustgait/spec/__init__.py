@@ -11,6 +11,7 @@ The resolved spec (file + ``--set`` overrides) is what gets hashed into every ar
 from robustgait.spec.base import LEG_NAMES, SpecError, Vec3, Vec12
 from robustgait.spec.gait_spec import GaitSpec
 from robustgait.spec.load import (
+    OBSERVATION_ONLY,
     STAGE_SECTIONS,
     apply_overrides,
     canonical_json,
@@ -25,7 +26,7 @@ from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plan
 from robustgait.spec.tune import Tune
 
 __all__ = [
-    "LEG_NAMES", "MPC", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet", "Gait",
+    "LEG_NAMES", "MPC", "OBSERVATION_ONLY", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet", "Gait",
     "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth", "Tune",
     "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "first_names", "load_spec",
     "spec_differences", "spec_sha256",

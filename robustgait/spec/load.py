@@ -93,15 +93,23 @@ STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
 }
 
 
+# Fields of a stage's sections that change no control, left out of its hash: the A1's per-tick
+# diagnostics are logging only (tests/test_layered.py) and campaigns switch them off anyway.
+OBSERVATION_ONLY: dict[str, tuple[str, ...]] = {"a1": ("diagnostics",)}
+
+
 def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:
     """The resolved spec as canonical JSON: sorted keys, no whitespace.
 
     With ``stage``, only the sections that stage depends on (:data:`STAGE_SECTIONS`; all of
-    them for stages not listed, such as validate).
+    them for stages not listed, such as validate), without the :data:`OBSERVATION_ONLY` fields.
     """
     data = spec.model_dump(mode="json", by_alias=True)
     if stage in STAGE_SECTIONS:
         data = {k: v for k, v in data.items() if k in STAGE_SECTIONS[stage]}
+        for section, fields in OBSERVATION_ONLY.items():
+            if section in data:
+                data[section] = {k: v for k, v in data[section].items() if k not in fields}
     return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 
