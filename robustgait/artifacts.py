@@ -49,7 +49,8 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "synth": 4,  # 2: S, sector_min, stagewise norms on the synthesized output; 3: the flags
     # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds);
     # 4: periodic_foothold (the touchdown offset as a second input)
-    "rmpc": 1,  # the vertex network of the RL-based robust MPC (rmpc2.h5, rmpc3.h5)
+    "rmpc": 2,  # the vertex network of the RL-based robust MPC (rmpc2.h5, rmpc3.h5); 2: its
+    # stage hash leaves out a1.diagnostics (spec.OBSERVATION_ONLY)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
 
