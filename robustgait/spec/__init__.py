@@ -26,8 +26,8 @@ from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plan
 from robustgait.spec.tune import Tune
 
 __all__ = [
-    "LEG_NAMES", "MPC", "OBSERVATION_ONLY", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet", "Gait",
-    "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth", "Tune",
-    "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "first_names", "load_spec",
-    "spec_differences", "spec_sha256",
+    "LEG_NAMES", "MPC", "OBSERVATION_ONLY", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet",
+    "Gait", "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth",
+    "Tune", "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "first_names",
+    "load_spec", "spec_differences", "spec_sha256",
 ]
