@@ -32,13 +32,12 @@ from robustgait import __version__
 from robustgait.errors import UserError
 from robustgait.files import write_atomic
 from robustgait.spec import (
-    OBSERVATION_ONLY,
-    STAGE_SECTIONS,
     GaitSpec,
     canonical_json,
     first_names,
     spec_differences,
     spec_sha256,
+    stage_view,
 )
 
 SCHEMA_VERSIONS: dict[str, int] = {
@@ -50,7 +49,7 @@ SCHEMA_VERSIONS: dict[str, int] = {
     # bound_holds_at_vertices, bound_holds_every_k, periodic_loop_stable (were certificate_holds);
     # 4: periodic_foothold (the touchdown offset as a second input)
     "rmpc": 2,  # the vertex network of the RL-based robust MPC (rmpc2.h5, rmpc3.h5); 2: its
-    # stage hash leaves out a1.diagnostics (spec.OBSERVATION_ONLY)
+    # stage hash leaves out a1.diagnostics (spec.load.OBSERVATION_ONLY)
     "validate": 2,  # 2: the certificate's sector (v_max_N, sector_min, raw peak), survival
 }
 
@@ -262,13 +261,7 @@ def _differing(attrs: dict, spec: GaitSpec, stage: str) -> str:
         old = json.loads(attrs.get("spec_json", ""))
     except json.JSONDecodeError:
         return "hash mismatch"
-    sections = STAGE_SECTIONS.get(stage)
-    unhashed = {f"{s}.{k}" for s, ks in OBSERVATION_ONLY.items() for k in ks} if sections else set()
-    fields = [
-        f
-        for f in spec_differences(old, json.loads(canonical_json(spec)))
-        if (sections is None or f.split(".")[0] in sections) and f not in unhashed
-    ]
+    fields = spec_differences(stage_view(old, stage), json.loads(canonical_json(spec, stage)))
     if not fields:
         return "hash mismatch"
     return f"it differs in {first_names(fields)}"

@@ -11,7 +11,6 @@ The resolved spec (file + ``--set`` overrides) is what gets hashed into every ar
 from robustgait.spec.base import LEG_NAMES, SpecError, Vec3, Vec12
 from robustgait.spec.gait_spec import GaitSpec
 from robustgait.spec.load import (
-    OBSERVATION_ONLY,
     STAGE_SECTIONS,
     apply_overrides,
     canonical_json,
@@ -19,6 +18,7 @@ from robustgait.spec.load import (
     load_spec,
     spec_differences,
     spec_sha256,
+    stage_view,
 )
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
 from robustgait.spec.scenario import Scenario
@@ -26,8 +26,8 @@ from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plan
 from robustgait.spec.tune import Tune
 
 __all__ = [
-    "LEG_NAMES", "MPC", "OBSERVATION_ONLY", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet",
+    "LEG_NAMES", "MPC", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet",
     "Gait", "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth",
     "Tune", "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "first_names",
-    "load_spec", "spec_differences", "spec_sha256",
+    "load_spec", "spec_differences", "spec_sha256", "stage_view",
 ]

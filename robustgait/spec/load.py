@@ -98,18 +98,23 @@ STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
 OBSERVATION_ONLY: dict[str, tuple[str, ...]] = {"a1": ("diagnostics",)}
 
 
-def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:
-    """The resolved spec as canonical JSON: sorted keys, no whitespace.
+def stage_view(data: dict[str, Any], stage: str | None) -> dict[str, Any]:
+    """What of a spec dump (``model_dump(mode="json")``) a stage's hash covers: the sections
+    it depends on (:data:`STAGE_SECTIONS`; all for stages not listed, such as validate),
+    without the :data:`OBSERVATION_ONLY` fields."""
+    if stage not in STAGE_SECTIONS:
+        return data
+    out = {k: v for k, v in data.items() if k in STAGE_SECTIONS[stage]}
+    for section, fields in OBSERVATION_ONLY.items():
+        if isinstance(out.get(section), dict):
+            out[section] = {k: v for k, v in out[section].items() if k not in fields}
+    return out
 
-    With ``stage``, only the sections that stage depends on (:data:`STAGE_SECTIONS`; all of
-    them for stages not listed, such as validate), without the :data:`OBSERVATION_ONLY` fields.
-    """
-    data = spec.model_dump(mode="json", by_alias=True)
-    if stage in STAGE_SECTIONS:
-        data = {k: v for k, v in data.items() if k in STAGE_SECTIONS[stage]}
-        for section, fields in OBSERVATION_ONLY.items():
-            if section in data:
-                data[section] = {k: v for k, v in data[section].items() if k not in fields}
+
+def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:
+    """The resolved spec as canonical JSON: sorted keys, no whitespace; with ``stage``, only
+    what that stage's hash covers (:func:`stage_view`)."""
+    data = stage_view(spec.model_dump(mode="json", by_alias=True), stage)
     return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 
