@@ -379,13 +379,14 @@ def train_rmpc(
     with bar if bar is not None else contextlib.nullcontext() as prog:
         total = s.rmpc.total_timesteps
         task = prog.add_task(f"train rmpc{vertices}", total=total) if prog else None
-        last = [0.0]
+        last, ended = [0.0], [False]
 
         def progress(done: int, total: int, curve) -> None:
             if prog is not None:
                 prog.update(task, completed=done)
-            elif time.monotonic() - last[0] > 30 or done >= total:
-                last[0] = time.monotonic()
+            elif not ended[0] and (time.monotonic() - last[0] > 30 or done >= total):
+                # one line per 30 s, and one at the budget: PPO ends its last rollout past it
+                last[0], ended[0] = time.monotonic(), done >= total
                 tail = curve.lengths_s[-20:]
                 mean = sum(tail) / len(tail) if tail else float("nan")
                 _progress(f"train rmpc{vertices}: {done}/{total} steps, {len(curve.returns)} "

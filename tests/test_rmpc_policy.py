@@ -208,11 +208,13 @@ def test_training_smoke_writes_weights_and_resumes(pipeline, tmp_path) -> None:
     art = read_upstream(spec, out, ("rmpc2",))["rmpc2"]
     assert art.attrs["p"] == 2 and art.attrs["seed"] == 5
     assert art["curve_steps"].size >= 1 and art["W0"].shape == (128, OBS_DIM)
-    # a longer budget resumes from the checkpoint (its step count goes on, not from zero)
-    r = CliRunner().invoke(app, [*args, *sets, "--set", "rmpc.total_timesteps=192"])
+    # a longer budget resumes from the checkpoint (its step count goes on, not from zero);
+    # PPO ends its last 64-step rollout at 192, past the budget of 160: one line for that end
+    r = CliRunner().invoke(app, [*args, *sets, "--set", "rmpc.total_timesteps=160"])
     assert r.exit_code == 0, r.output
-    counts = [int(m) for m in re.findall(r"train rmpc2: (\d+)/192", r.output)]
+    counts = [int(m) for m in re.findall(r"train rmpc2: (\d+)/160", r.output)]
     assert counts and min(counts) > 128, r.output  # it went on from the checkpoint's 128
+    assert sum(c >= 160 for c in counts) == 1, r.output
     budget = json.loads(artifacts.load(out / "rmpc2-seed5.h5").attrs["budget_json"])
     assert budget["timesteps"] == 192
     # a checkpoint of other settings is refused, not resumed
