@@ -178,6 +178,30 @@ def test_weights_artifact_is_checked(tmp_path, orbit, monkeypatch) -> None:
     assert path.is_file()
 
 
+def test_orbit_mean_ablation_holds_the_networks_orbit_vertex_set(tmp_path, orbit) -> None:
+    """validate.rmpc_vertices = "orbit_mean": the network's mean action over the deployed
+    planner's own observations on the orbit (x = x*_k, no prediction yet), at every sample."""
+    spec = load_spec(PAPER_SPEC)
+    net = _random_net(spec, 2, orbit.Z[:, :NX], scale=0.3, seed=4)
+    planner = LearnedRMPC(RobustMPC(convex_mpc(spec), 2), net)
+    M = spec.gait.period_samples
+    want = np.mean([net.action(planner.observe(k, orbit.Z[k, :NX])) for k in range(M)], axis=0)
+    assert np.abs(want).max() > 0.05  # a set that is not the normal MPC's
+    const = net.orbit_mean(spec.gait.speed_mps)
+    rng = np.random.default_rng(1)
+    for obs in rng.standard_normal((5, OBS_DIM)):  # any state: the same set
+        np.testing.assert_allclose(const.action(obs), want, rtol=0, atol=1e-12)
+    assert const.digest() != net.digest()  # its campaign records are its own
+    # a validate field: the weights artifact stays current, the law holds the constant set
+    write_artifact(rmpc_path(tmp_path, 2, 0), "rmpc", spec, weights_group(net, {"seed": 0}))
+    ablate = load_spec(PAPER_SPEC, overrides=["validate.rmpc_vertices=orbit_mean"])
+    arts = {"gait": _Gait(orbit.Z, spec), **read_upstream(ablate, tmp_path, ("rmpc2",))}
+    law = laws_from_artifacts(ablate, arts, ("rmpc2",))["rmpc2"]
+    assert law.rmpc.digest() == const.digest()
+    with pytest.raises(ValueError, match="rmpc_vertices"):
+        load_spec(PAPER_SPEC, overrides=["validate.rmpc_vertices=mean"])
+
+
 class _Gait:
     """The two datasets of gait.h5 that the laws read."""
 

@@ -20,6 +20,7 @@ box); ``tests/test_rmpc_policy.py`` checks the numpy forward pass against it to 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +71,19 @@ class VertexNetwork:
         f64 = np.float64
         return cls(w, b, np.asarray(d_max, f64), np.asarray(obs_scale, f64),
                    np.asarray(x_star, f64), p)  # fmt: skip
+
+    def orbit_mean(self, speed_mps: float) -> VertexNetwork:
+        """The constant network of this network's mean action on the nominal orbit: the
+        observation at x = x*_k with no prediction error and the commanded speed, averaged
+        over the M phases of ``x_star``. An ablation: the same vertex set at every sample,
+        whatever the state (zero hidden weights, the mean as the output's bias)."""
+        M = self.x_star.shape[0] - 1
+        dx, err = np.zeros(NX), np.zeros(D_DIM)
+        obs = [observation(dx, k, M, err, speed_mps, self.obs_scale) for k in range(M)]
+        mean = np.mean([self.action(o) for o in obs], axis=0)
+        const = VertexNetwork.zero(self.p, self.d_max, self.obs_scale, self.x_star,
+                                   tuple(W.shape[0] for W in self.weights[:-1]))  # fmt: skip
+        return dataclasses.replace(const, biases=(*const.biases[:-1], mean))
 
     def digest(self) -> str:
         """sha256 of every array: names the weights a campaign record was run with."""

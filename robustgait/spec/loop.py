@@ -86,6 +86,12 @@ class Validate(_Frozen):
         description="observer: the share of the estimated force also cancelled on the MPC's "
         "first input (as a cost offset, like v); 0: the estimate enters the prediction only",
     )
+    rmpc_vertices: Literal["network", "orbit_mean"] = Field(
+        "network",
+        description="rmpc2, rmpc3: network: the trained network's vertices at every sample; "
+        "orbit_mean: an ablation, one constant vertex set, the network's mean output on the "
+        "nominal orbit (no state error, no prediction error) over a period",
+    )
     recovery_band_m: float = Field(0.05, gt=0, description="|y error| band for recovery (m)")
 
     @model_validator(mode="before")

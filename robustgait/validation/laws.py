@@ -105,6 +105,8 @@ def laws_from_artifacts(
             continue
         if c in RMPC_CONTROLLERS:
             net = network_of_artifact(arts[c])
+            if spec.validation.rmpc_vertices == "orbit_mean":
+                net = net.orbit_mean(spec.gait.speed_mps)
             laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, rmpc=net)
             continue
         if c == "damper":
