@@ -37,7 +37,7 @@ from robustgait.plots.validation import validation_plots
 from robustgait.spec import GaitSpec, canonical_json, first_names, spec_differences, spec_sha256
 from robustgait.stages import floquet, gait, linearize, synth, tune
 from robustgait.stages import validate as validate_stage
-from robustgait.validation.campaign import OWN_MODEL, Calibration
+from robustgait.validation.campaign import OWN_MODEL, Calibration, campaign_spec_sha256
 from robustgait.validation.executors import Executor, make_executor
 from robustgait.validation.laws import (
     CONTROLLERS,
@@ -242,7 +242,8 @@ class CampaignFiles:
     def store(self, mode: str, key: dict[str, object]) -> RecordStore:
         about = {"spec": _scenario_spec(canonical_json(self.spec), self.request.scenario)}
         inputs = tuple(Path(p).name for p in self.inputs)
-        return RecordStore(self.path(mode).with_suffix(""), key, self.warn, about, inputs)
+        folder = self.path(mode).with_suffix("")
+        return RecordStore(folder, key, self.warn, about, inputs, rekey=campaign_spec_sha256)
 
     def calibration_store(self, magnitude: float, key: dict[str, object]) -> RecordStore:
         folder = self.path("calibration").with_suffix("") / f"m{magnitude:.6g}"

@@ -3,6 +3,7 @@ pool and a real Dask LocalCluster), bad input, and the fair start of forces."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -243,6 +244,68 @@ def test_a_campaign_key_mismatch_names_the_fields_and_what_to_copy(tmp_path) -> 
     assert "spec (scenarios.random_force.correlation_time_s)" in msg, msg
     assert "copy gait.h5, synth.h5 into it" in msg and "\n" not in msg
     RecordStore(tmp_path, key, about=about())  # the same campaign resumes
+
+
+def _key_and_about(*sets: str) -> tuple[dict, dict]:
+    from robustgait.spec import canonical_json, load_spec
+
+    sp = load_spec(PAPER_SPEC, list(sets))
+    plan = Plan(sp, "a1", "terrain", {}, np.zeros(12), [0], 0.05)
+    about = json.loads(canonical_json(sp))
+    about["scenarios"] = {"terrain": about["scenarios"]["terrain"]}
+    return plan.key(), {"spec": about}
+
+
+def test_the_campaign_key_leaves_out_only_what_the_rmpc_records_carry() -> None:
+    """[rmpc] and validate.rmpc_vertices decide only the RMPC's records (they carry their
+    network's digest), so they leave the key alone; any other field changes it. A spec dump
+    from before validate.rmpc_vertices existed keys as today's does, so those campaigns
+    resume."""
+    from robustgait.validation.campaign import campaign_spec_sha256
+
+    key, about = _key_and_about()
+    assert campaign_spec_sha256(about["spec"]) == key["spec_sha256"]
+    for carried in ("rmpc.seed=1", "validate.rmpc_vertices=orbit_mean"):
+        assert _key_and_about(carried)[0] == key, carried
+    for other in ("validate.recovery_band_m=0.07", "scenarios.terrain.terrain_block_height_m=0.06"):
+        assert _key_and_about(other)[0]["spec_sha256"] != key["spec_sha256"], other
+    older = json.loads(json.dumps(about["spec"]))
+    del older["validate"]["rmpc_vertices"]
+    assert campaign_spec_sha256(older) == key["spec_sha256"]
+
+
+def test_a_campaign_keyed_by_an_earlier_formula_resumes_only_with_the_same_spec(tmp_path):
+    """A manifest whose key hashed validate.rmpc_vertices too (the formula of the sessions
+    that added it) resumes under today's key when its stored spec agrees on every field the
+    key covers, and its manifest is rewritten to today's key; a stored spec that differs in a
+    covered field is refused, naming the field."""
+    from robustgait.validation.campaign import campaign_spec_sha256
+    from robustgait.validation.records import CampaignMismatch
+
+    def earlier(about: dict) -> dict:  # the key of that formula: only [rmpc] left out
+        data = {k: v for k, v in about["spec"].items() if k != "rmpc"}
+        sha = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
+        return {**key, "spec_sha256": sha.hexdigest()}
+
+    key, about = _key_and_about("validate.rmpc_vertices=orbit_mean")
+    for name, stored, resumes in (
+        ("same", about, True),
+        ("other", _key_and_about("validate.recovery_band_m=0.07")[1], False),
+    ):
+        folder = tmp_path / name
+        RecordStore(folder, earlier(stored), about=stored)
+        assert earlier(stored) != key
+        if resumes:
+            RecordStore(folder, key, about=about, rekey=campaign_spec_sha256)
+            manifest = json.loads((folder / "campaign.json").read_text())
+            assert manifest["spec_sha256"] == key["spec_sha256"]
+            RecordStore(folder, key, about=about)  # now a plain match
+        else:
+            with pytest.raises(CampaignMismatch, match=r"validate\.recovery_band_m"):
+                RecordStore(folder, key, about=about, rekey=campaign_spec_sha256)
+    with pytest.raises(CampaignMismatch):  # without rekey, the earlier key is refused
+        RecordStore(tmp_path / "plain", earlier(about), about=about)
+        RecordStore(tmp_path / "plain", key, about=about)
 
 
 def test_a_damaged_campaign_manifest_is_one_line(tmp_path) -> None:

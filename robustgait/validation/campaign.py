@@ -109,6 +109,29 @@ OWN_MODEL = "robustgait.sim.a1"  # the campaign key's model of a run without --m
 OnRecord = Callable[[TrialRecord | None, dict[tuple[str, int], TrialRecord]], None]
 
 
+RECORD_CARRIED: dict[str, tuple[str, ...] | None] = {
+    "rmpc": None,
+    "validate": ("rmpc_vertices",),
+}
+"""Spec fields (a whole section: None) that decide only the RL-based robust MPC's records,
+which carry the digest of the network they ran (the orbit-mean ablation's is its own): a
+campaign's key leaves them out, so other weights or the ablation resume a campaign's other
+controllers instead of refusing the folder."""
+
+
+def campaign_spec_sha256(data: dict) -> str:
+    """The ``spec_sha256`` of a campaign's key: sha256 of a one-scenario spec dump (the dict of
+    ``json.loads(canonical_json(spec))``) without the :data:`RECORD_CARRIED` fields."""
+    data = dict(data)
+    for section, fields in RECORD_CARRIED.items():
+        if fields is None:
+            data.pop(section, None)
+        elif isinstance(data.get(section), dict):
+            data[section] = {k: v for k, v in data[section].items() if k not in fields}
+    spec_json = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(spec_json.encode()).hexdigest()
+
+
 @dataclass(frozen=True)
 class Plan:
     """One campaign: who runs which seeds at which magnitude, on which plant and model."""
@@ -131,13 +154,10 @@ class Plan:
     def key(self) -> dict[str, object]:
         """What a campaign folder's records belong to (:class:`RecordStore`)."""
         data = json.loads(canonical_json(self.spec))
+        # the resolved spec without the other scenarios: adding one resumes, not restarts
         data["scenarios"] = {self.scenario_name: data["scenarios"][self.scenario_name]}
-        # [rmpc] decides only the RL-based robust MPC's records, which carry their weights
-        data.pop("rmpc", None)
-        spec_json = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return {
-            # the resolved spec without the other scenarios: adding one resumes, not restarts
-            "spec_sha256": hashlib.sha256(spec_json.encode()).hexdigest(),
+            "spec_sha256": campaign_spec_sha256(data),
             "plant": self.plant,
             "scenario": self.scenario_name,
             "magnitude_field": magnitude_field(self.scenario),

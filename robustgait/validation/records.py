@@ -17,7 +17,9 @@ line naming it, and its trial runs again: the rerun gives the same outcome bit f
 
 The campaign key (hash of the resolved spec without the other scenarios, plant, scenario,
 magnitude, model file hash) is written once; a folder whose key differs is refused rather
-than mixed (a different spec or magnitude is a different campaign). The number of trials and
+than mixed (a different spec or magnitude is a different campaign). A manifest made by an
+earlier key formula that hashed more of the spec is re-hashed from the spec it stores
+(``rekey``): the same spec on today's fields resumes. The number of trials and
 the executor are not part of the key: a campaign can be extended with a larger ``--trials``
 or resumed on another executor.
 """
@@ -66,6 +68,7 @@ class RecordStore:
         warn: Callable[[str], None] = _no_warning,
         about: dict[str, Any] | None = None,
         inputs: tuple[str, ...] = (),
+        rekey: Callable[[dict[str, Any]], str] | None = None,
     ) -> None:
         self.folder = Path(folder)
         self.records_dir = self.folder / "records"
@@ -83,13 +86,33 @@ class RecordStore:
                 ) from None
             old_about = old.pop(ABOUT, {})
             diff = sorted(k for k in set(old) | set(key) if old.get(k) != key.get(k))
-            if diff:
+            if diff and self._same_spec_rekeyed(diff, old_about, rekey):
+                self._write_manifest(manifest, about)
+            elif diff:
                 raise CampaignMismatch(self._mismatch(diff, old_about, about or {}, inputs))
         else:
             self.records_dir.mkdir(parents=True, exist_ok=True)
-            data = {**key, **({ABOUT: about} if about else {})}
-            write_text_atomic(manifest, json.dumps(data, sort_keys=True, indent=1))
+            self._write_manifest(manifest, about)
         self.records_dir.mkdir(parents=True, exist_ok=True)
+
+    def _same_spec_rekeyed(
+        self, diff: list[str], old_about: dict[str, Any], rekey: Callable | None
+    ) -> bool:
+        """True when only the spec hash differs and the stored spec (``about.spec``), hashed
+        the way this key is (``rekey``), gives this key's hash: a campaign whose key was made
+        by an earlier formula that covered more fields, with the same spec on those this one
+        covers."""
+        spec = old_about.get("spec")
+        return (
+            diff == ["spec_sha256"]
+            and rekey is not None
+            and isinstance(spec, dict)
+            and rekey(spec) == self.key["spec_sha256"]
+        )
+
+    def _write_manifest(self, manifest: Path, about: dict[str, Any] | None) -> None:
+        data = {**self.key, **({ABOUT: about} if about else {})}
+        write_text_atomic(manifest, json.dumps(data, sort_keys=True, indent=1))
 
     def _mismatch(
         self, diff: list[str], old: dict[str, Any], new: dict[str, Any], inputs: tuple[str, ...]
