@@ -303,8 +303,8 @@ def test_a_campaign_keyed_by_an_earlier_formula_resumes_only_with_the_same_spec(
         else:
             with pytest.raises(CampaignMismatch, match=r"validate\.recovery_band_m"):
                 RecordStore(folder, key, about=about, rekey=campaign_spec_sha256)
+    RecordStore(tmp_path / "plain", earlier(about), about=about)
     with pytest.raises(CampaignMismatch):  # without rekey, the earlier key is refused
-        RecordStore(tmp_path / "plain", earlier(about), about=about)
         RecordStore(tmp_path / "plain", key, about=about)
 
 
