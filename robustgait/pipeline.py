@@ -34,7 +34,14 @@ from robustgait.assemble import apply_design
 from robustgait.control.robust_law import RobustLaw
 from robustgait.files import write_text_atomic
 from robustgait.plots.validation import validation_plots
-from robustgait.spec import GaitSpec, canonical_json, first_names, spec_differences, spec_sha256
+from robustgait.spec import (
+    GaitSpec,
+    canonical_json,
+    first_names,
+    one_scenario,
+    spec_differences,
+    spec_sha256,
+)
 from robustgait.stages import floquet, gait, linearize, synth, tune
 from robustgait.stages import validate as validate_stage
 from robustgait.validation.campaign import OWN_MODEL, Calibration, campaign_spec_sha256
@@ -240,7 +247,7 @@ class CampaignFiles:
         return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
 
     def store(self, mode: str, key: dict[str, object]) -> RecordStore:
-        about = {"spec": _scenario_spec(canonical_json(self.spec), self.request.scenario)}
+        about = {"spec": one_scenario(json.loads(canonical_json(self.spec)), self.request.scenario)}
         inputs = tuple(Path(p).name for p in self.inputs)
         folder = self.path(mode).with_suffix("")
         return RecordStore(folder, key, self.warn, about, inputs, rekey=campaign_spec_sha256)
@@ -282,13 +289,6 @@ class OverwriteError(ArtifactError):
     """A single validate run would replace the artifact of a run with other inputs."""
 
 
-def _scenario_spec(spec_json: str, scenario: str) -> dict:
-    """A spec dump with only ``scenario`` among the scenarios (what a run of it reads)."""
-    data = json.loads(spec_json or "{}")
-    data["scenarios"] = {k: v for k, v in data.get("scenarios", {}).items() if k == scenario}
-    return data
-
-
 def check_overwrite(path: Path, spec: GaitSpec, request: ValidateRequest, files) -> None:
     """Refuse to replace the single-run (or sweep) artifact ``path`` when it holds a run with
     other inputs: another resolved spec (other scenarios aside), ``--model`` or controllers.
@@ -304,8 +304,8 @@ def check_overwrite(path: Path, spec: GaitSpec, request: ValidateRequest, files)
         return
     sc = request.scenario
     diffs = spec_differences(
-        _scenario_spec(str(old.attrs.get("spec_json", "")), sc),
-        _scenario_spec(canonical_json(spec), sc),
+        one_scenario(json.loads(str(old.attrs.get("spec_json", "")) or "{}"), sc),
+        one_scenario(json.loads(canonical_json(spec)), sc),
     )
     sha = files.model_attrs.get("model_sha256")
     if old.attrs.get("model_sha256", sha) != sha:

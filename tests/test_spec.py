@@ -13,8 +13,10 @@ from robustgait.spec import (
     canonical_json,
     first_names,
     load_spec,
+    one_scenario,
     spec_differences,
     spec_sha256,
+    without_fields,
 )
 from tests.conftest import ROOT
 
@@ -117,3 +119,17 @@ def test_an_empty_tune_fixed_leaves_the_hash_as_it_was():
     tuned = load_spec(ROOT / "gaits" / "trot_0p5.toml")
     assert '"fixed":["raibert_gain_s"]' in canonical_json(tuned)
     assert GaitSpec.model_validate(json.loads(canonical_json(paper))) == paper
+
+
+def test_spec_dump_cuts_copy_and_drop_only_what_they_name():
+    data = json.loads(canonical_json(load_spec(ROOT / "gaits" / "trot_0p5.toml")))
+    before = json.dumps(data, sort_keys=True)
+    cut = without_fields(data, {"rmpc": None, "validate": ("rmpc_vertices",), "absent": ("x",)})
+    assert "rmpc" not in cut and "rmpc_vertices" not in cut["validate"]
+    assert {k: v for k, v in data["validate"].items() if k != "rmpc_vertices"} == cut["validate"]
+    assert set(data) - set(cut) == {"rmpc"}
+    assert len(data["scenarios"]) > 1
+    one = one_scenario(data, "terrain")
+    assert one["scenarios"] == {"terrain": data["scenarios"]["terrain"]}
+    assert one_scenario(data, "no_such")["scenarios"] == {}
+    assert json.dumps(data, sort_keys=True) == before  # neither changed its input

@@ -16,9 +16,11 @@ from robustgait.spec.load import (
     canonical_json,
     first_names,
     load_spec,
+    one_scenario,
     spec_differences,
     spec_sha256,
     stage_view,
+    without_fields,
 )
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
 from robustgait.spec.scenario import Scenario
@@ -29,5 +31,6 @@ __all__ = [
     "LEG_NAMES", "MPC", "STAGE_SECTIONS", "WBC", "A1Loop", "Failure", "Floquet",
     "Gait", "GaitSpec", "Linearize", "Orbit", "Plant", "Robot", "Scenario", "SpecError", "Synth",
     "Tune", "Validate", "Vec3", "Vec12", "apply_overrides", "canonical_json", "first_names",
-    "load_spec", "spec_differences", "spec_sha256", "stage_view",
+    "load_spec", "one_scenario", "spec_differences", "spec_sha256", "stage_view",
+    "without_fields",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +99,26 @@ STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
 OBSERVATION_ONLY: dict[str, tuple[str, ...]] = {"a1": ("diagnostics",)}
 
 
+def without_fields(
+    data: dict[str, Any], drop: Mapping[str, tuple[str, ...] | None]
+) -> dict[str, Any]:
+    """A spec dump without the fields of ``drop``: per section, the named fields, or the whole
+    section for None (a copy; ``data`` is not changed)."""
+    out = dict(data)
+    for section, fields in drop.items():
+        if fields is None:
+            out.pop(section, None)
+        elif isinstance(out.get(section), dict):
+            out[section] = {k: v for k, v in out[section].items() if k not in fields}
+    return out
+
+
+def one_scenario(data: dict[str, Any], scenario: str) -> dict[str, Any]:
+    """A spec dump with only ``scenario`` among its scenarios (what a run of it reads), a copy."""
+    scenarios = data.get("scenarios", {})
+    return {**data, "scenarios": {k: v for k, v in scenarios.items() if k == scenario}}
+
+
 def stage_view(data: dict[str, Any], stage: str | None) -> dict[str, Any]:
     """What of a spec dump (``model_dump(mode="json")``) a stage's hash covers: the sections
     it depends on (:data:`STAGE_SECTIONS`; all for stages not listed, such as validate),
@@ -105,10 +126,7 @@ def stage_view(data: dict[str, Any], stage: str | None) -> dict[str, Any]:
     if stage not in STAGE_SECTIONS:
         return data
     out = {k: v for k, v in data.items() if k in STAGE_SECTIONS[stage]}
-    for section, fields in OBSERVATION_ONLY.items():
-        if isinstance(out.get(section), dict):
-            out[section] = {k: v for k, v in out[section].items() if k not in fields}
-    return out
+    return without_fields(out, OBSERVATION_ONLY)
 
 
 def canonical_json(spec: GaitSpec, stage: str | None = None) -> str:

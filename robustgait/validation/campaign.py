@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robustgait.control.robust_law import RobustLaw
-from robustgait.spec import GaitSpec, Scenario, canonical_json
+from robustgait.spec import GaitSpec, Scenario, canonical_json, one_scenario, without_fields
 from robustgait.validation.executors import Executor
 from robustgait.validation.metrics import bisect_margin
 from robustgait.validation.records import RecordStore
@@ -122,13 +122,8 @@ controllers instead of refusing the folder."""
 def campaign_spec_sha256(data: dict) -> str:
     """The ``spec_sha256`` of a campaign's key: sha256 of a one-scenario spec dump (the dict of
     ``json.loads(canonical_json(spec))``) without the :data:`RECORD_CARRIED` fields."""
-    data = dict(data)
-    for section, fields in RECORD_CARRIED.items():
-        if fields is None:
-            data.pop(section, None)
-        elif isinstance(data.get(section), dict):
-            data[section] = {k: v for k, v in data[section].items() if k not in fields}
-    spec_json = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    kept = without_fields(data, RECORD_CARRIED)
+    spec_json = json.dumps(kept, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(spec_json.encode()).hexdigest()
 
 
@@ -153,9 +148,8 @@ class Plan:
 
     def key(self) -> dict[str, object]:
         """What a campaign folder's records belong to (:class:`RecordStore`)."""
-        data = json.loads(canonical_json(self.spec))
         # the resolved spec without the other scenarios: adding one resumes, not restarts
-        data["scenarios"] = {self.scenario_name: data["scenarios"][self.scenario_name]}
+        data = one_scenario(json.loads(canonical_json(self.spec)), self.scenario_name)
         return {
             "spec_sha256": campaign_spec_sha256(data),
             "plant": self.plant,
