@@ -554,3 +554,38 @@ def test_a1_video_paths_are_printed(pipeline, tmp_path, monkeypatch) -> None:
     assert f"wrote {tmp_path / 'run-normal.mp4'}" in r.output
     assert frames and frames[0] == (120, 160, 3)
     (pipeline / "validate" / "a1-flat.h5").unlink()
+
+
+def test_the_raw_term_before_a_fall_leaves_out_the_failures_last_second() -> None:
+    from robustgait.control.robust_law import RobustLaw
+    from robustgait.stages.validate import _warn_sector
+    from robustgait.validation.report import sector_attrs
+    from robustgait.validation.runner import FALL_WINDOW_S, raw_term_peaks
+    from robustgait.validation.trial import TrialLog
+
+    n, M = 1, 1
+    K = np.zeros((12, n))
+    K[2, 0] = 1.0  # FR's f_z reads the state
+    law = RobustLaw(K, np.stack([np.eye(n)] * 2), np.zeros((M + 1, n)),
+                    np.ones((M, 4), dtype=bool), name="h2")  # fmt: skip
+    t = np.arange(0.0, 5.0, 0.25)
+    z = np.where(t < 5.0 - FALL_WINDOW_S, 10.0, 300.0)  # walking at 10 N, falling at 300 N
+    z[3] = 12.0
+    data = {"z_aug": z[:, None], "t": t, "v": np.zeros((t.size, 12))}
+    fell = TrialLog("h2", data=data, attrs={"survived": False, "failure_time_s": 5.0})
+    assert raw_term_peaks(law, fell) == (300.0, 12.0)
+    walked = TrialLog("h2", data=data, attrs={"survived": True, "failure_time_s": np.nan})
+    assert raw_term_peaks(law, walked) == (300.0, 300.0)
+    from robustgait.artifacts import Group
+    from robustgait.spec import GaitSpec
+
+    spec = GaitSpec(name="x")  # v_max_N 20, sector_min 1: 20 N certified
+    said: list[str] = []
+    _warn_sector(Group(attrs=sector_attrs(spec, 300.0, 12.0)), said.append)
+    assert len(said) == 1 and "only in the last 1 s of a failure" in said[0], said
+    said.clear()
+    _warn_sector(Group(attrs=sector_attrs(spec, 300.0, 25.0)), said.append)
+    assert "25.0 N outside the last 1 s" in said[0], said
+    said.clear()
+    _warn_sector(Group(attrs=sector_attrs(spec, 300.0)), said.append)  # a sweep: no split
+    assert "N (" not in said[0] and "300.0 N" in said[0], said

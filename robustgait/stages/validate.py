@@ -53,7 +53,7 @@ from robustgait.validation.laws import SYNTHESIZED, laws_from_artifacts, upstrea
 from robustgait.validation.records import RecordStore
 from robustgait.validation.report import campaign_group, sector_attrs, summary_lines
 from robustgait.validation.request import ValidateRequest
-from robustgait.validation.runner import magnitude_field, raw_term_peak_N
+from robustgait.validation.runner import FALL_WINDOW_S, magnitude_field, raw_term_peaks
 
 __all__ = ["CampaignIO", "ValidateResult", "run", "upstream"]
 
@@ -118,12 +118,23 @@ def _root(spec: GaitSpec, request: ValidateRequest, mode: str) -> Group:
 
 def _warn_sector(root: Group, progress: Progress) -> None:
     a = root.attrs
-    if a.get("raw_exceeds_certificate"):
-        progress(
-            f"WARNING: a synthesized law's raw robust term reached {a['max_raw_v_N']:.1f} N, "
-            f"beyond v_max_N / sector_min = {a['certified_raw_v_N']:.1f} N: the certificate "
-            "does not cover these runs; lower synth.sector_min or raise validate.v_max_N"
+    if not a.get("raw_exceeds_certificate"):
+        return
+    walking = a.get("max_raw_v_N_before_fall", math.nan)
+    if math.isnan(walking):
+        where = ""
+    elif a.get("raw_exceeds_certificate_before_fall"):
+        where = f" ({walking:.1f} N outside the last {FALL_WINDOW_S:g} s of a failure)"
+    else:
+        where = (
+            f" (only in the last {FALL_WINDOW_S:g} s of a failure, where the robot falls: "
+            f"{walking:.1f} N before)"
         )
+    progress(
+        f"WARNING: a synthesized law's raw robust term reached {a['max_raw_v_N']:.1f} N{where}, "
+        f"beyond v_max_N / sector_min = {a['certified_raw_v_N']:.1f} N: the certificate "
+        "does not cover these runs; lower synth.sector_min or raise validate.v_max_N"
+    )
 
 
 def run(
@@ -172,7 +183,7 @@ def _single(spec, request, sc: Scenario, laws, z0, extra, progress) -> ValidateR
     root = _root(spec, request, "single")
     root.data.update(extra)
     root.attrs["a1_orbit"] = spec.a1.orbit if plant == "a1" else "template"
-    raw = 0.0
+    raw = walking = 0.0
     for c, law in laws.items():
         progress(f"{plant} {name}: {c}")
         if plant == "srb":
@@ -199,10 +210,11 @@ def _single(spec, request, sc: Scenario, laws, z0, extra, progress) -> ValidateR
         why = "" if a["survived"] else f" (t = {a['failure_time_s']:.2f} s: {a['failure_reason']})"
         progress(f"  survived {a['survived']}{why}, max |y err| {a['max_abs_y_m']:.3f} m")
         g = root.groups[c] = log.to_group()
-        g.attrs["max_raw_v_N"] = raw_term_peak_N(law, log, law_on)
+        peak, before_fall = raw_term_peaks(law, log, law_on)
+        g.attrs.update(max_raw_v_N=peak, max_raw_v_N_before_fall=before_fall)
         if c in SYNTHESIZED:
-            raw = max(raw, g.attrs["max_raw_v_N"])
-    root.attrs.update(sector_attrs(spec, raw))
+            raw, walking = max(raw, peak), max(walking, before_fall)
+    root.attrs.update(sector_attrs(spec, raw, walking))
     return ValidateResult("single", root)
 
 

@@ -94,21 +94,30 @@ def _controller_group(recs: list[TrialRecord], push: bool) -> Group:
     return g
 
 
-def sector_attrs(spec, max_raw_v_N: float) -> dict[str, object]:
+def sector_attrs(
+    spec, max_raw_v_N: float, before_fall_N: float | None = None
+) -> dict[str, object]:
     """What the certificate of a saturation-aware synthesis covers, and what the laws asked for.
 
     ``synth.sector_min`` claims the certificate holds for raw robust terms up to ``v_max_N /
     sector_min`` (the size limit scales a larger term by less than sector_min);
-    ``raw_exceeds_certificate`` says a synthesized law's raw term went beyond that.
+    ``raw_exceeds_certificate`` says a synthesized law's raw term went beyond that. A campaign
+    also gives ``max_raw_v_N_before_fall``, the peak outside the last
+    :data:`~robustgait.validation.runner.FALL_WINDOW_S` of each failure (nan for records
+    written before it existed), and ``raw_exceeds_certificate_before_fall``.
     """
     v_max, beta = spec.validation.v_max_N, spec.synth.sector_min
-    return {
+    out: dict[str, object] = {
         "v_max_N": v_max,
         "sector_min": beta,
         "certified_raw_v_N": v_max / beta,
         "max_raw_v_N": max_raw_v_N,
         "raw_exceeds_certificate": bool(max_raw_v_N > v_max / beta),
     }
+    if before_fall_N is not None:
+        out["max_raw_v_N_before_fall"] = before_fall_N
+        out["raw_exceeds_certificate_before_fall"] = bool(before_fall_N > v_max / beta)
+    return out
 
 
 def survival(recs: list[TrialRecord], terrain: bool, terrain_length_m: float):
@@ -171,7 +180,7 @@ def campaign_group(
         c: sorted((r for r in records.values() if r.controller == c), key=lambda r: r.seed)
         for c in names
     }
-    raw = 0.0
+    raw, walking = 0.0, math.nan
     for c in names:
         g = root.groups[c] = _controller_group(by_ctrl[c], sc.kind == "push")
         grid, frac = survival(by_ctrl[c], sc.terrain, sc.terrain_length_m)
@@ -179,9 +188,13 @@ def campaign_group(
         g.units["survival_grid"] = "m" if sc.terrain else "s"
         peaks = [r.max_raw_v_N for r in by_ctrl[c] if not math.isnan(r.max_raw_v_N)]
         g.attrs["max_raw_v_N"] = max(peaks, default=math.nan)
+        before = [b for r in by_ctrl[c] if not math.isnan(b := r.max_raw_v_N_before_fall)]
+        g.attrs["max_raw_v_N_before_fall"] = max(before, default=math.nan)
         if c in SYNTHESIZED and peaks:
             raw = max(raw, max(peaks))
-    root.attrs.update(sector_attrs(plan.spec, raw))
+        if c in SYNTHESIZED and before:
+            walking = max(before) if math.isnan(walking) else max(walking, max(before))
+    root.attrs.update(sector_attrs(plan.spec, raw, walking))
     if "normal" in names:
         normal = {r.seed: r.survived for r in by_ctrl["normal"]}
         for c in names:

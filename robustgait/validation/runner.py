@@ -38,15 +38,22 @@ from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.trial import TrialLog
 
 __all__ = [
+    "FALL_WINDOW_S",
     "TrialRecord",
     "TrialTask",
     "magnitude_field",
     "raw_term_peak_N",
+    "raw_term_peaks",
     "reason_category",
     "run_trial",
     "trial_scenario",
 ]
 
+#: The last seconds before a failure, left out of ``max_raw_v_N_before_fall``: there the state
+#: leaves the orbit because the robot is falling, and the raw term grows with it (on 5 cm blocks
+#: the tuned H2's term stayed at 8-18 N until this window on 11 of 12 maps, then reached
+#: 26-223 N; README, Fig. 10 at 5 cm).
+FALL_WINDOW_S = 1.0
 TRACE_EVERY = 4  # push trials keep the COM y, z trace every 4th MPC sample (40 Hz; Fig. 11)
 PUSH_PHASE_SEED_OFFSET = 0x5EED  # the push-phase generator's stream, apart from other draws
 OUTCOME_FIELDS = (
@@ -62,6 +69,8 @@ OUTCOME_FIELDS = (
     "trace_t_s",
     "trace_com_y_m",
     "trace_com_z_m",
+    "max_raw_v_N",
+    "max_raw_v_N_before_fall",
 )
 
 
@@ -136,8 +145,10 @@ class TrialRecord:
     ``distance_m``: forward distance of the COM from start to end (or failure);
     ``trace_*``: the COM's y and z at 40 Hz, push scenarios only (Fig. 11), else empty.
     ``max_raw_v_N``: the largest component of the law's raw term on the stance legs, before the
-    size limit, over the samples the law acted on (:func:`~robustgait.validation.laws.
-    raw_term_peak_N`; nan in records written before it existed).
+    size limit, over the samples the law acted on (:func:`raw_term_peak_N`; nan in records
+    written before it existed); ``max_raw_v_N_before_fall`` the same without the last
+    :data:`FALL_WINDOW_S` before a failure (a survivor's is its ``max_raw_v_N``): what the law
+    asked for while the robot walked, not while it fell.
     ``wall_s`` is the only field that differs between identical runs.
     """
 
@@ -155,6 +166,7 @@ class TrialRecord:
     trace_com_y_m: list[float] = field(default_factory=list)
     trace_com_z_m: list[float] = field(default_factory=list)
     max_raw_v_N: float = math.nan
+    max_raw_v_N_before_fall: float = math.nan
     #: sha256 of the vertex network of an RL-based robust MPC (``rmpc2``, ``rmpc3``), else ''
     weights: str = ""
 
@@ -188,9 +200,12 @@ def reason_category(reason: str) -> str:
     return re.sub(r"-?\d+(\.\d+)?", "#", reason) if reason else ""
 
 
-def raw_term_peak_N(law: RobustLaw, log: TrialLog, law_on_s: float = 0.0) -> float:
+def raw_term_peak_N(
+    law: RobustLaw, log: TrialLog, law_on_s: float = 0.0, until_s: float = math.inf
+) -> float:
     """Largest |component| of the raw robust term K Lambda_k^-1 S (z - z*_k) (eq. 22) on the
-    stance legs, before the size limit ``v_max_N``, over the samples from ``law_on_s`` on.
+    stance legs, before the size limit ``v_max_N``, over the samples from ``law_on_s`` on and
+    before ``until_s``.
 
     The certificate of a saturation-aware synthesis (``synth.sector_min``) covers raw terms up
     to ``v_max_N / sector_min``; this is what the trial's law actually asked for. The state is
@@ -203,11 +218,23 @@ def raw_term_peak_N(law: RobustLaw, log: TrialLog, law_on_s: float = 0.0) -> flo
     mask = np.repeat(law.contact, 3, axis=1)
     peak = 0.0
     for i in range(steps):
+        if t[i] >= until_s:
+            break
         if t[i] < law_on_s or not np.all(np.isfinite(Z[i])):
             continue
         k = i % law.M
         peak = max(peak, float(np.abs(law.raw(k, Z[i, : law.n]) * mask[k]).max()))
     return peak
+
+
+def raw_term_peaks(law: RobustLaw, log: TrialLog, law_on_s: float = 0.0) -> tuple[float, float]:
+    """(``max_raw_v_N``, ``max_raw_v_N_before_fall``) of a trial (:func:`raw_term_peak_N`; the
+    second without the last :data:`FALL_WINDOW_S` before a failure, a survivor's equal)."""
+    peak = raw_term_peak_N(law, log, law_on_s)
+    if log.attrs["survived"]:
+        return peak, peak
+    fall_s = float(log.attrs["failure_time_s"]) - FALL_WINDOW_S
+    return peak, raw_term_peak_N(law, log, law_on_s, fall_s)
 
 
 def run_trial(task: TrialTask) -> TrialRecord:
@@ -235,6 +262,7 @@ def run_trial(task: TrialTask) -> TrialRecord:
         law_on_s = spec.a1.law_start_s
     wall = time.perf_counter() - wall0
     a = log.attrs
+    peak, before_fall = raw_term_peaks(task.law, log, law_on_s)
     trace: dict[str, list[float]] = {}
     if sc.kind == "push" and t.size:
         trace = {
@@ -254,6 +282,7 @@ def run_trial(task: TrialTask) -> TrialRecord:
         max_abs_y_m=float(a["max_abs_y_m"]),
         wall_s=wall,
         **trace,
-        max_raw_v_N=raw_term_peak_N(task.law, log, law_on_s),
+        max_raw_v_N=peak,
+        max_raw_v_N_before_fall=before_fall,
         weights=task.weights,
     )
