@@ -28,10 +28,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from robustgait.artifacts import load
+from robustgait.artifacts import ArtifactError, load
 from robustgait.assemble import layered_config
 from robustgait.files import write_atomic
-from robustgait.model.invariance import generators
+from robustgait.model.invariance import lift, selection
 from robustgait.spec import GaitSpec
 from robustgait.validation.a1 import run_a1_trial
 from robustgait.validation.laws import laws_from_artifacts
@@ -39,11 +39,10 @@ from robustgait.validation.runner import trial_scenario
 
 
 def without_spring(n: int) -> np.ndarray:
-    """(n, n): I - T T0, the error without the common horizontal translation (T0 reads the
-    COM's x, y), so that ``K (I - T T0) T = 0``."""
-    T, T0 = generators(n), np.zeros((2, n))
-    T0[0, 0] = T0[1, 1] = 1.0
-    return np.eye(n) - T @ T0
+    """(n, n): I - T T0 = R S (:func:`~robustgait.model.invariance.lift` times
+    :func:`~robustgait.model.invariance.selection`), the error without the common horizontal
+    translation of the COM and the footholds, so that ``K R S T = 0``."""
+    return lift(n) @ selection(n)
 
 
 def main() -> None:
@@ -56,10 +55,19 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--label", default=None, help="the group's name (default: the controller)")
     a = ap.parse_args()
-    (manifest,) = a.folder.glob("validate/a1-*-trials/campaign.json")
+    manifests = sorted(a.folder.glob("validate/a1-*-trials/campaign.json"))
+    if len(manifests) != 1:
+        raise SystemExit(
+            f"{a.folder} holds {len(manifests)} A1 campaigns (validate/a1-*-trials/campaign.json)"
+            "; give a folder with exactly one, beside the artifacts it ran with"
+        )
+    manifest = manifests[0]
     m = json.loads(manifest.read_text())
     spec = GaitSpec.model_validate(m["about"]["spec"])
-    arts = {s: load(a.folder / f"{s}.h5") for s in ("gait", "floquet", "synth")}
+    try:
+        arts = {s: load(a.folder / f"{s}.h5") for s in ("gait", "floquet", "synth")}
+    except ArtifactError as exc:
+        raise SystemExit(f"{exc}") from None
     law = laws_from_artifacts(spec, arts, (a.controller,))[a.controller]
     law = dataclasses.replace(law, K=law.K * a.scale)
     if a.no_spring:

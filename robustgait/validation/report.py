@@ -180,7 +180,8 @@ def campaign_group(
         c: sorted((r for r in records.values() if r.controller == c), key=lambda r: r.seed)
         for c in names
     }
-    raw, walking = 0.0, math.nan
+    synthesized: list[float] = []  # the synthesized laws' per-trial peaks, and before a fall
+    walking: list[float] = []
     for c in names:
         g = root.groups[c] = _controller_group(by_ctrl[c], sc.kind == "push")
         grid, frac = survival(by_ctrl[c], sc.terrain, sc.terrain_length_m)
@@ -190,11 +191,11 @@ def campaign_group(
         g.attrs["max_raw_v_N"] = max(peaks, default=math.nan)
         before = [b for r in by_ctrl[c] if not math.isnan(b := r.max_raw_v_N_before_fall)]
         g.attrs["max_raw_v_N_before_fall"] = max(before, default=math.nan)
-        if c in SYNTHESIZED and peaks:
-            raw = max(raw, max(peaks))
-        if c in SYNTHESIZED and before:
-            walking = max(before) if math.isnan(walking) else max(walking, max(before))
-    root.attrs.update(sector_attrs(plan.spec, raw, walking))
+        if c in SYNTHESIZED:
+            synthesized += peaks
+            walking += before
+    raw, walk = max(synthesized, default=0.0), max(walking, default=math.nan)
+    root.attrs.update(sector_attrs(plan.spec, raw, walk))
     if "normal" in names:
         normal = {r.seed: r.survived for r in by_ctrl["normal"]}
         for c in names:

@@ -212,29 +212,43 @@ def raw_term_peak_N(
     the law's input as logged (``z_aug`` on the template, ``z`` on the A1), at sample k = i
     mod M; only the samples the law acted on count (as many as rows of ``v``).
     """
+    t, peaks = _raw_term_samples(law, log, law_on_s)
+    return _peak(peaks[t < until_s])
+
+
+def _raw_term_samples(
+    law: RobustLaw, log: TrialLog, law_on_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(t, peak): the time and the stance legs' largest |raw term| of each sample the law acted
+    on from ``law_on_s``, with a finite state (:func:`raw_term_peak_N`)."""
     Z = log.data["z_aug"] if "z_aug" in log.data else log.data["z"]
     t = log.data["t"]
     steps = min(len(log.data["v"]), len(Z))
     mask = np.repeat(law.contact, 3, axis=1)
-    peak = 0.0
+    times, peaks = [], []
     for i in range(steps):
-        if t[i] >= until_s:
-            break
         if t[i] < law_on_s or not np.all(np.isfinite(Z[i])):
             continue
         k = i % law.M
-        peak = max(peak, float(np.abs(law.raw(k, Z[i, : law.n]) * mask[k]).max()))
-    return peak
+        times.append(t[i])
+        peaks.append(float(np.abs(law.raw(k, Z[i, : law.n]) * mask[k]).max()))
+    return np.array(times, dtype=float), np.array(peaks, dtype=float)
 
 
 def raw_term_peaks(law: RobustLaw, log: TrialLog, law_on_s: float = 0.0) -> tuple[float, float]:
     """(``max_raw_v_N``, ``max_raw_v_N_before_fall``) of a trial (:func:`raw_term_peak_N`; the
-    second without the last :data:`FALL_WINDOW_S` before a failure, a survivor's equal)."""
-    peak = raw_term_peak_N(law, log, law_on_s)
-    if log.attrs["survived"]:
-        return peak, peak
-    fall_s = float(log.attrs["failure_time_s"]) - FALL_WINDOW_S
-    return peak, raw_term_peak_N(law, log, law_on_s, fall_s)
+    second without the last :data:`FALL_WINDOW_S` before a failure, a survivor's equal), from
+    one pass over the log."""
+    t, peaks = _raw_term_samples(law, log, law_on_s)
+    until_s = math.inf
+    if not log.attrs["survived"]:
+        until_s = float(log.attrs["failure_time_s"]) - FALL_WINDOW_S
+    return _peak(peaks), _peak(peaks[t < until_s])
+
+
+def _peak(peaks: np.ndarray) -> float:
+    """The largest entry, 0 for none (no sample the law acted on)."""
+    return float(peaks.max()) if peaks.size else 0.0
 
 
 def run_trial(task: TrialTask) -> TrialRecord:
