@@ -4,28 +4,34 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 SPEC   ?= gaits/trot_0p5.toml
-STAMP  := $(VENV)/.installed
+# `run` installs only the core dependencies; the tests install the dev extra (pytest, ruff,
+# hypothesis) and the dask and rl extras their tests use.
+CORE   := $(VENV)/.installed-core
+DEV    := $(VENV)/.installed-dev
 
 .PHONY: run test test-fast bench lint clean
 
-$(STAMP): pyproject.toml
+$(CORE): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e .
+	touch $(CORE)
 
-run: $(STAMP)
+$(DEV): $(CORE)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(DEV)
+
+run: $(CORE)
 	$(VENV)/bin/robustgait run $(SPEC)
 
-test: $(STAMP)
+test: $(DEV)
 	$(VENV)/bin/ruff check robustgait tests bench studies
 	$(VENV)/bin/pytest
 
-test-fast: $(STAMP)
+test-fast: $(DEV)
 	$(VENV)/bin/ruff check robustgait tests bench studies
 	$(VENV)/bin/pytest -m "not slow"
 
-bench: $(STAMP)
+bench: $(CORE)
 	$(PY) bench/run.py
 
 clean:
