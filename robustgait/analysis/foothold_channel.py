@@ -29,7 +29,7 @@ from typing import Literal
 
 import numpy as np
 
-from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
+from robustgait.analysis.periodic_gain import PeriodicGain, law_term, periodic_h2_gain
 from robustgait.model import invariance
 from robustgait.model.srb import NU, NX
 
@@ -165,6 +165,6 @@ def applied_loop(
     the template runs with the design, to the output without the offset rows."""
     M = A.shape[0]
     Li = np.asarray(Lambda_inv)[:M]
-    F = A + np.einsum("kij,jl,klm->kim", B, fd.K_v, Li)
+    F = A + law_term(B, fd.K_v, Li)
     F = F + np.einsum("kij,kjl->kil", touchdown_input(M, half, S), fd.predictor)
-    return F, C + np.einsum("kij,jl,klm->kim", D, fd.K_v, Li)
+    return F, C + law_term(D, fd.K_v, Li)

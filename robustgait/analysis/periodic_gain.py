@@ -35,10 +35,15 @@ class PeriodicGain:
     message: str
 
 
+def law_term(B: np.ndarray, K: np.ndarray, Li: np.ndarray) -> np.ndarray:
+    """B_k K Lambda_inv_k (M, n, n') for B (M, n, nu), K (nu, m), Li (M, m, n'): what the robust
+    law v = K Lambda_inv_k dz adds to a state (or output) matrix. Two batched products,
+    about 100x faster than the three-operand einsum, equal to rounding."""
+    return (B @ K) @ Li
+
+
 def _closed(A, B, G, C, D, Li, K, a):
-    F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
-    Cz = C + np.einsum("kij,jl,klm->kim", D, K, Li)
-    return shaped(F, G, Cz, a)
+    return shaped(A + law_term(B, K, Li), G, C + law_term(D, K, Li), a)
 
 
 def cost_and_gradient(K: np.ndarray, A, B, G, C, D, Li, a: float) -> tuple[float, np.ndarray]:

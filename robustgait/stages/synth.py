@@ -45,7 +45,7 @@ from robustgait.analysis.observer_channel import (
     observer_design,
     observer_force_gain,
 )
-from robustgait.analysis.periodic_gain import PeriodicGain, periodic_h2_gain
+from robustgait.analysis.periodic_gain import PeriodicGain, law_term, periodic_h2_gain
 from robustgait.analysis.polytope import input_weight, performance_output, polytope_vertices
 from robustgait.analysis.tune import survival_output
 from robustgait.analysis.tune.output import force_selection
@@ -157,8 +157,7 @@ def survival_norms(
     Li = Lambda_inv[:M]
     out = {"normal": float(np.sqrt(periodic_h2(*shaped(A, G, C, a)).norm_sq))}
     for name, K in gains.items():
-        F = A + np.einsum("kij,jl,klm->kim", B, K, Li)
-        Cz = C + np.einsum("kij,jl,klm->kim", D, K, Li)
+        F, Cz = A + law_term(B, K, Li), C + law_term(D, K, Li)
         out[name] = float(np.sqrt(periodic_h2(*shaped(F, G, Cz, a)).norm_sq))
     return out, periodic_h2_gain(A, B, G, C, D, Li, a)
 
