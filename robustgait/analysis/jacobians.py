@@ -40,14 +40,20 @@ class Linearization:
     E: np.ndarray
     C: np.ndarray
     method: str
+    D_u: np.ndarray | None = None  # (M, 12, n) d pi_k / d z_k (exact method only)
 
     @property
     def n(self) -> int:
         return self.A_cl.shape[1]
 
 
-def complex_step_jacobian(f, x0: np.ndarray, h: float = CS_STEP) -> np.ndarray:
-    """d f / d x at x0 by complex steps, one column per coordinate."""
+def complex_step_jacobian(f, x0: np.ndarray, h: float = CS_STEP, batched: bool = False) -> np.ndarray:
+    """d f / d x at x0 by complex steps, one column per coordinate; ``batched``: f takes every
+    stepped point at once, (n, n) -> (n, m), and the columns come from one call."""
+    if batched:
+        X = x0.astype(complex)[None, :].repeat(x0.size, axis=0)
+        X[np.arange(x0.size), np.arange(x0.size)] += 1j * h
+        return (np.imag(f(X)) / h).T
     cols = []
     for j in range(x0.size):
         xc = x0.astype(complex)
@@ -58,19 +64,32 @@ def complex_step_jacobian(f, x0: np.ndarray, h: float = CS_STEP) -> np.ndarray:
 
 def step_jacobians(
     loop: TemplateLoop, k: int, z: np.ndarray, qp: QPResult
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(dF/dz, dF/dv, dF/dw) of the augmented closed loop at sample k (exact method).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(dF/dz, dF/dv, dF/dw, d pi/dz) of the augmented closed loop at sample k (exact method).
 
-    The QP does not depend on v or w (v is added to its first input), so their columns only
-    differentiate the plant step; the z columns go through the QP's KKT system.
+    The QP does not depend on v or w (v is added to its first input), so only the MPC's first
+    input pi(k, z) goes through the QP's KKT system (D_u = d pi / d z, by complex steps at the
+    orbit's active set, :func:`input_jacobian`); the plant step F(z, u, w) is differentiated
+    on its own, in the stance forces only (pi gives the swing legs none), and the chain rule
+    dF/dz = F_z + F_u D_u gives the closed loop. D_u is one batched build and KKT solve and
+    serves both A and the tune stage's survival output (which used to take 32 column-by-column
+    solves per sample); A agrees with the complex step through the whole step to rounding.
     """
-    zero_v, zero_w = np.zeros(NU), np.zeros(NW)
-    A = complex_step_jacobian(lambda zc: loop.step_at_active_set(k, zc, zero_v, zero_w, qp), z)
+    zero_w = np.zeros(NW)
+    D_u = input_jacobian(loop, k, qp, z)
     u0 = first_input_at_active_set(loop, k, qp, z)
-    mask = loop.stance_mask(k)
-    B = complex_step_jacobian(lambda vc: loop.advance(k, z, u0 + mask * vc, zero_w), zero_v)
+    F_z = complex_step_jacobian(lambda zc: loop.advance(k, zc, u0, zero_w), z)
+    stance = np.flatnonzero(loop.stance_mask(k))  # swing rows of D_u and columns of B are 0
+
+    def plant(uc: np.ndarray) -> np.ndarray:
+        u = u0.astype(uc.dtype)
+        u[stance] += uc
+        return loop.advance(k, z, u, zero_w)
+
+    B = np.zeros((z.size, NU))
+    B[:, stance] = complex_step_jacobian(plant, np.zeros(stance.size))
     E = complex_step_jacobian(lambda wc: loop.advance(k, z, u0, wc), zero_w)
-    return A, B, E
+    return F_z + B[:, stance] @ D_u[stance], B, E, D_u
 
 
 def first_input_at_active_set(
@@ -82,22 +101,27 @@ def first_input_at_active_set(
     w_hat: np.ndarray | None = None,
 ) -> np.ndarray:
     """pi(k, z) (12,), the MPC's first input with the active set of ``qp`` held fixed (any
-    dtype, for complex steps); ``dv`` changes its tracked horizontal velocity and ``w_hat``
-    (3,) is a force its prediction holds (``ConvexMPC.cost_offset``)."""
-    data = loop.mpc.build(k, z[:NX], z[NX:].reshape(2, 2))
+    dtype, for complex steps; z (..., 16) may be a batch); ``dv`` changes its tracked
+    horizontal velocity and ``w_hat`` (3,) is a force its prediction holds
+    (``ConvexMPC.cost_offset``)."""
+    data = loop.mpc.build(k, z[..., :NX], z[..., NX:].reshape(*z.shape[:-1], 2, 2))
     dg = loop.mpc.cost_offset(dv, w_hat)
     if dg is not None:
         data = dataclasses.replace(data, g=data.g + dg)
     return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
 
 
+def input_jacobian(loop: TemplateLoop, k: int, qp: QPResult, z: np.ndarray) -> np.ndarray:
+    """d pi(k, z) / d z (12, n) of the MPC's first input, by complex steps through the KKT
+    system at the active set of ``qp``, every column in one batched build and solve."""
+    return complex_step_jacobian(
+        lambda zc: first_input_at_active_set(loop, k, qp, zc), z, batched=True
+    )
+
+
 def input_jacobians(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> np.ndarray:
-    """D_u (M, 12, n): d u_k / d z_k of the MPC's first input pi(k, z) along the orbit, by
-    complex steps through the KKT system at the orbit's active set (as :func:`step_jacobians`)."""
-    return np.stack([
-        complex_step_jacobian(lambda zc, k=k: first_input_at_active_set(loop, k, qps[k], zc), Z[k])
-        for k in range(loop.M)
-    ])  # fmt: skip
+    """D_u (M, 12, n): :func:`input_jacobian` along the orbit."""
+    return np.stack([input_jacobian(loop, k, qps[k], Z[k]) for k in range(loop.M)])
 
 
 def _offset_jacobians(loop, Z, qps, of) -> np.ndarray:
@@ -136,16 +160,16 @@ def foothold_lift(loop: TemplateLoop, x0: np.ndarray) -> np.ndarray:
 
 
 def exact_linearization(loop: TemplateLoop, Z: np.ndarray, qps: list[QPResult]) -> Linearization:
-    """Exact Jacobians along the orbit Z (M+1, 16) with the QP results of each sample."""
-    M = loop.M
-    A = np.zeros((M, Z.shape[1], Z.shape[1]))
-    B = np.zeros((M, Z.shape[1], NU))
-    E = np.zeros((M, Z.shape[1], NW))
+    """Exact Jacobians along the orbit Z (M+1, 16) with the QP results of each sample, and
+    the MPC's input Jacobians D_u (:func:`step_jacobians`)."""
+    M, n = loop.M, Z.shape[1]
+    A, B, E = np.zeros((M, n, n)), np.zeros((M, n, NU)), np.zeros((M, n, NW))
+    D_u = np.zeros((M, NU, n))
     for k in range(M):
-        A[k], B[k], E[k] = step_jacobians(loop, k, Z[k], qps[k])
-    C = np.zeros((M, 3, Z.shape[1]))
+        A[k], B[k], E[k], D_u[k] = step_jacobians(loop, k, Z[k], qps[k])
+    C = np.zeros((M, 3, n))
     C[:, :, 0:3] = np.eye(3)
-    return Linearization(A, B, E, C, "exact")
+    return Linearization(A, B, E, C, "exact", D_u)
 
 
 def paper_mpc_gain(mpc: ConvexMPC, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:

@@ -52,6 +52,11 @@ def _qp_failed(k: int, status: str) -> MPCError:
     )
 
 
+def _times(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """M x for a vector x, or for each row of a batch x (..., n)."""
+    return M @ x if x.ndim == 1 else x @ M.T
+
+
 @dataclass(frozen=True)
 class QPData:
     """One condensed MPC problem (possibly complex for complex-step differentiation)."""
@@ -230,16 +235,19 @@ class ConvexMPC:
 
     # ------------------------------------------------------------------------------------
     def _stance_footholds(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:
-        """World (x, y) of the two stance legs of every horizon sample: (N, 2, 2).
+        """World (x, y) of the two stance legs of every horizon sample: (..., N, 2, 2).
 
         The current stance legs keep ``stance_xy``; the other pair gets the Raibert foothold
         (:func:`~robustgait.model.schedule.raibert_foothold`) predicted from x at its
-        touchdown time, vectorized over the two legs.
+        touchdown time, vectorized over the two legs (and over a leading batch axis of x).
         """
         km = k % self.sched.M
-        r_td = x[0:2] + x[3:5] * self._t_td[km]
-        new = raibert_foothold(self.params, self.sched, self._new_legs[km], r_td, x[3:5], x[8])
-        return np.concatenate([stance_xy, new])[self._slots[km]]
+        r_td = x[..., 0:2] + x[..., 3:5] * self._t_td[km]
+        new = raibert_foothold(
+            self.params, self.sched, self._new_legs[km], r_td[..., None, :], x[..., None, 3:5],
+            x[..., 8],
+        )  # fmt: skip
+        return np.concatenate([stance_xy, new], axis=-2)[..., self._slots[km], :]
 
     def horizon_feet(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> np.ndarray:
         """World (x, y) of every leg used over the horizon: (N, 4, 2), zero where unused.
@@ -254,26 +262,34 @@ class ConvexMPC:
     def build(self, k: int, x: np.ndarray, stance_xy: np.ndarray) -> QPData:
         """Condensed QP of eq. (5) at sample k from state x (coordinates moving with the
         reference) and the current stance footholds. A re-anchored MPC first moves its
-        reference to the current COM (:func:`~robustgait.model.invariance.reanchor`)."""
+        reference to the current COM (:func:`~robustgait.model.invariance.reanchor`).
+
+        x (..., 12) and stance_xy (..., 2, 2) may carry a leading batch axis (every column of
+        a complex-step Jacobian in one call): then H (..., 6N, 6N), g (..., 6N) and W are
+        batched the same way, each entry computed by the formulas of the single problem."""
         if self.reanchored:
             x, stance_xy = reanchor(x, stance_xy)
         N, km = self.N, k % self.sched.M
         xy = self._stance_footholds(k, x, stance_xy)
-        dtype = xy.dtype
-        # foot vectors r_j = p_j - r of the stance legs, (N, 2, 3)
-        arms = np.empty((N, 2, 3), dtype=dtype)
-        arms[:, :, 0:2] = xy - x[0:2]
-        arms[:, :, 2] = -x[2]
+        dtype, lead = xy.dtype, x.shape[:-1]
+        # foot vectors r_j = p_j - r of the stance legs, (..., N, 2, 3)
+        arms = np.empty((*lead, N, 2, 3), dtype=dtype)
+        arms[..., 0:2] = xy - x[..., None, None, 0:2]
+        arms[..., 2] = -x[..., None, None, 2]
         # rows 9:12 of B_op: dt I^{-1} R_z(psi)^T hat(r_j), eq. (25)-(26)
-        G = (self.dt * self.params.inertia_inv) @ rotation_z(x[8]).T
-        hats = np.zeros((N, 2, 3, 3), dtype=dtype)
+        Rz_T = np.moveaxis(rotation_z(x[..., 8]), (0, 1), (-1, -2))  # R_z(psi)^T, (..., 3, 3)
+        G = (self.dt * self.params.inertia_inv) @ Rz_T
+        hats = np.zeros((*lead, N, 2, 3, 3), dtype=dtype)
         hats[..., 0, 1], hats[..., 0, 2] = -arms[..., 2], arms[..., 1]
         hats[..., 1, 0], hats[..., 1, 2] = arms[..., 2], -arms[..., 0]
         hats[..., 2, 0], hats[..., 2, 1] = -arms[..., 1], arms[..., 0]
-        W = np.zeros((3 * N, N_PER_STEP * N), dtype=dtype)
-        W[self._W_rows, self._W_cols] = (G @ hats).transpose(0, 2, 1, 3).ravel()
-        H = self._H_L[km] + W.T @ (self._D @ W)
-        g = self._g_Lx @ x + self._g_L0[km] + W.T @ (self._y_x @ x + self._y_0)
+        W = np.zeros((*lead, 3 * N, N_PER_STEP * N), dtype=dtype)
+        GH = G[..., None, None, :, :] @ hats  # (..., N, 2, 3, 3): [i, leg, row, col]
+        W[..., self._W_rows, self._W_cols] = GH.swapaxes(-3, -2).reshape(*lead, -1)
+        WT = W.swapaxes(-1, -2)
+        H = self._H_L[km] + WT @ (self._D @ W)
+        y = _times(self._y_x, x) + self._y_0
+        g = _times(self._g_Lx, x) + self._g_L0[km] + (WT @ y[..., None])[..., 0]
         return QPData(H=H, g=g, legs=self._legs[km], W=W, x0=x, mpc=self)
 
     def solve(
@@ -428,8 +444,8 @@ class ConvexMPC:
 
     def first_input(self, data: QPData, U: np.ndarray) -> np.ndarray:
         """u_0 (12,): the first sample's stance forces in their legs' slots, zeros elsewhere."""
-        u0 = np.zeros(12, dtype=U.dtype)
-        u0[(3 * data.legs[0][:, None] + np.arange(3)).ravel()] = U[:N_PER_STEP]
+        u0 = np.zeros((*U.shape[:-1], 12), dtype=U.dtype)
+        u0[..., (3 * data.legs[0][:, None] + np.arange(3)).ravel()] = U[..., :N_PER_STEP]
         return u0
 
     def margin(self, U: np.ndarray) -> float:
@@ -448,8 +464,9 @@ class ConvexMPC:
     def solve_at_active_set(self, data: QPData, qp: QPResult) -> np.ndarray:
         """Solution of the QP with the active set of ``qp`` held fixed, by the KKT system.
 
-        Works in any dtype (complex step). With no active constraint this is U = -H^{-1} g,
-        the equality-constrained solution of eq. (28) in condensed form.
+        Works in any dtype (complex step) and on a batch of problems (:meth:`build`). With no
+        active constraint this is U = -H^{-1} g, the equality-constrained solution of eq. (28)
+        in condensed form.
         """
         rows = [self.G[qp.active_rows]]
         rhs = [self.h[qp.active_rows]]
@@ -461,13 +478,15 @@ class ConvexMPC:
             at_upper = np.abs(qp.x[idx] - self.ub[idx]) < np.abs(qp.x[idx] - self.lb[idx])
             rhs.append(np.where(at_upper, self.ub[idx], self.lb[idx]))
         A = np.vstack(rows)
+        lead = data.g.shape[:-1]
         if A.shape[0] == 0:
-            return np.linalg.solve(data.H, -data.g)
+            return np.linalg.solve(data.H, -data.g[..., None])[..., 0]
         b = np.concatenate(rhs)
-        n, p = data.H.shape[0], A.shape[0]
-        K = np.zeros((n + p, n + p), dtype=data.H.dtype)
-        K[:n, :n] = data.H
-        K[:n, n:] = A.T
-        K[n:, :n] = A
-        sol = np.linalg.solve(K, np.concatenate([-data.g, b]))
-        return sol[:n]
+        n, p = data.H.shape[-1], A.shape[0]
+        K = np.zeros((*lead, n + p, n + p), dtype=data.H.dtype)
+        K[..., :n, :n] = data.H
+        K[..., :n, n:] = A.T
+        K[..., n:, :n] = A
+        rhs_all = np.concatenate([-data.g, np.broadcast_to(b, (*lead, p))], axis=-1)
+        sol = np.linalg.solve(K, rhs_all[..., None])[..., 0]
+        return sol[..., :n]

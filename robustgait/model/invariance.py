@@ -41,10 +41,11 @@ SYMMETRY_TOL = 1e-8
 
 def reanchor(x: np.ndarray, stance_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The MPC's view with its reference re-anchored to the current COM: x~ with zero
-    horizontal position error, footholds relative to the COM (any dtype)."""
+    horizontal position error, footholds relative to the COM (any dtype; x (..., 12) and
+    stance_xy (..., 2, 2) may carry a leading batch axis)."""
     xr = x.copy()
-    xr[0:2] = 0.0
-    return xr, stance_xy - x[0:2]
+    xr[..., 0:2] = 0.0
+    return xr, stance_xy - x[..., None, 0:2]
 
 
 def generators(n: int) -> np.ndarray:
