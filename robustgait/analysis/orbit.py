@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lu_factor, lu_solve
 
 from robustgait.analysis.certify import periodic_product
 from robustgait.analysis.jacobians import foothold_lift, step_jacobians
@@ -94,7 +95,13 @@ def period_map(loop: TemplateLoop, x0: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def period_map_jacobian(loop: TemplateLoop, Z: np.ndarray, sols: list[MPCSolution]) -> np.ndarray:
     """Exact d z_M / d x~_0 (16 x 12) along one period."""
     A = np.stack([step_jacobians(loop, k, Z[k], sols[k].qp)[0] for k in range(loop.M)])
-    return periodic_product(A) @ foothold_lift(loop, Z[0, :NX])
+    return monodromy(loop, A, Z[0, :NX])
+
+
+def monodromy(loop: TemplateLoop, A_cl: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """d z_M / d x~_0 (16 x 12) from the step Jacobians A_cl (M, 16, 16) of one period that
+    starts at x~_0 with its touchdown footholds (the Jacobian of :func:`period_map`)."""
+    return periodic_product(A_cl) @ foothold_lift(loop, x0)
 
 
 def _free_rows(loop: TemplateLoop) -> np.ndarray:
@@ -123,12 +130,44 @@ class OrbitSettings:
     newton_iters: int  # Newton shooting iterations at most
 
 
-def find_orbit(
-    loop: TemplateLoop, o: OrbitSettings, progress: Callable[[str], None] | None = None
-) -> Orbit:
-    """Simulate to the periodic orbit, refine by Newton shooting, check Assumption 2."""
-    say = progress or (lambda _msg: None)
-    free = _free_rows(loop)
+#: With a neighbour's Jacobian, plain simulation stops at this period-to-period change (or
+#: ``settle_tol``, if larger) and chord iterations finish: the orbit is still the one the
+#: standing start converges to (13 periods instead of 51 on the shipped gait).
+WARM_SETTLE_TOL = 1e-3
+#: Chord iterations at most; each must shrink the residual by CHORD_RATE, else Newton takes over.
+CHORD_ITERS = 20
+CHORD_RATE = 0.5
+
+
+def _chord(
+    loop: TemplateLoop, o: OrbitSettings, x: np.ndarray, J: np.ndarray, free: np.ndarray, say
+) -> tuple[np.ndarray, list[float]] | None:
+    """Shooting with a neighbour's period-map Jacobian ``J`` (12 x 12) held fixed (the chord
+    method: x <- x - (J - I)^-1 (P(x) - x), linear convergence at the rate ||(J - I)^-1
+    (J* - J)||, no Jacobian evaluated). Returns the start and the residuals, or None when the
+    residual stops shrinking (then exact Newton goes on from ``x``)."""
+    lu = lu_factor(J[np.ix_(free, free)] - np.eye(free.size))
+    residuals: list[float] = []
+    for it in range(CHORD_ITERS):
+        Z, _U, _s = period_map(loop, x)
+        for k in range(0, loop.M + 1, 10):
+            _check_sane(loop, Z[k], f"chord iteration {it}, sample {k}")
+        res = Z[-1, free] - x[free]
+        residuals.append(float(np.abs(res).max()))
+        if residuals[-1] <= 0.01 * o.period_residual_tol:
+            say(f"{it} chord iterations, residual {residuals[-1]:.2e}")
+            return x, residuals
+        if it > 0 and residuals[-1] > CHORD_RATE * residuals[-2]:
+            return None
+        x = x.copy()
+        x[free] -= lu_solve(lu, res)
+    return None
+
+
+def _settle(loop: TemplateLoop, o: OrbitSettings, free: np.ndarray, say, tol: float):
+    """Plain simulation from the standing start until the period-to-period change is below
+    ``tol``; returns the start of the last period, the periods simulated and the
+    observed contraction."""
     x = loop.initial_state()[:NX]
     changes: list[float] = []
     p = 0
@@ -139,7 +178,7 @@ def find_orbit(
         change = float(np.abs(Z[-1, free] - x[free]).max())
         changes.append(change)
         x = _restart(loop, Z[-1, :NX])
-        if change < o.settle_tol:
+        if change < tol:
             break
         if p >= 30 and change > 0.5 * changes[p - 20]:
             raise OrbitError(
@@ -159,7 +198,12 @@ def find_orbit(
         observed = float((tail[-1] / tail[0]) ** (1.0 / (len(tail) - 1)))
     else:
         observed = float("nan")
-    # Newton shooting on P(x) - x = 0
+    return x, p, observed
+
+
+def _newton(loop: TemplateLoop, o: OrbitSettings, x: np.ndarray, free: np.ndarray, say):
+    """Newton shooting on P(x) - x = 0 with the exact Jacobian; returns the start and the
+    residuals."""
     residuals: list[float] = []
     for it in range(o.newton_iters):
         Z, U, sols = period_map(loop, x)
@@ -171,6 +215,28 @@ def find_orbit(
         J = period_map_jacobian(loop, Z, sols)[np.ix_(free, free)]
         x = x.copy()
         x[free] -= np.linalg.solve(J - np.eye(free.size), res)
+    return x, residuals
+
+
+def find_orbit(
+    loop: TemplateLoop,
+    o: OrbitSettings,
+    progress: Callable[[str], None] | None = None,
+    J_guess: np.ndarray | None = None,
+) -> Orbit:
+    """Simulate to the periodic orbit, refine by Newton shooting, check Assumption 2.
+
+    ``J_guess``, the period map's Jacobian d x~_M / d x~_0 (12 x 12) of a nearby loop (the
+    tune stage's neighbouring design), ends the simulation early (:data:`WARM_SETTLE_TOL`)
+    and replaces Newton by chord iterations with it; exact Newton takes over if they stall.
+    Either way the orbit is the one the standing start converges to, to
+    ``period_residual_tol``; ``observed_contraction`` is then read off fewer periods."""
+    say = progress or (lambda _msg: None)
+    free = _free_rows(loop)
+    tol = o.settle_tol if J_guess is None else max(o.settle_tol, WARM_SETTLE_TOL)
+    x, p, observed = _settle(loop, o, free, say, tol)
+    warm = None if J_guess is None else _chord(loop, o, x, J_guess, free, say)
+    x, residuals = warm if warm is not None else _newton(loop, o, x, free, say)
     Z, U, sols = period_map(loop, x)
     resid = float(np.abs(Z[-1, free] - Z[0, free]).max())
     if resid > o.period_residual_tol:

@@ -18,6 +18,7 @@ from typing import Protocol
 import numpy as np
 
 from robustgait.analysis.tune import Design, Evaluation, design_key, evaluate, search
+from robustgait.analysis.tune.evaluate import Neighbours
 from robustgait.analysis.tune.search import SearchResult, TuneError
 from robustgait.artifacts import Artifact, Group
 from robustgait.assemble import (
@@ -55,19 +56,23 @@ class _NoCache:
 
 
 def evaluator(spec: GaitSpec, cache: Cache) -> Callable[[Design], Evaluation]:
-    """design -> Evaluation, through the cache (keyed by the design and its context)."""
+    """design -> Evaluation, through the cache (keyed by the design and its context); each
+    evaluation's orbit search starts from the nearest design evaluated before it."""
     context = evaluation_context(spec)
     orbit, norm, c = orbit_settings(spec), tune_norm(spec), tune_constraints(spec)
 
     def make_loop(d: Design):
         return template_loop(apply_design(spec, d), compiled=True)
 
+    neighbours = Neighbours()
+
     def run(d: Design) -> Evaluation:
         key = design_key(d, context)
         hit = cache.get(key)
         if hit is not None:
             return Evaluation.from_json(hit)
-        e = evaluate(d, key, make_loop, orbit, norm, c)
+        e, found = evaluate(d, key, make_loop, orbit, norm, c, neighbours.nearest(d))
+        neighbours.add(d, found)
         cache.put(key, e.to_json())
         return e
 

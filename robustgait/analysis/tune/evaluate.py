@@ -11,11 +11,12 @@ import numpy as np
 
 from robustgait.analysis.certify.periodic import periodic_product, spectral_radius
 from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
-from robustgait.analysis.jacobians import exact_linearization, input_jacobians
-from robustgait.analysis.orbit import OrbitError, OrbitSettings, find_orbit
-from robustgait.analysis.tune.design import Design
+from robustgait.analysis.jacobians import exact_linearization
+from robustgait.analysis.orbit import OrbitError, OrbitSettings, find_orbit, monodromy
+from robustgait.analysis.tune.design import VARIABLES, Design
 from robustgait.analysis.tune.output import Budgets, channel_shares, survival_output
 from robustgait.model.invariance import law_coordinates
+from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 
 #: The penalized objective's weight on a normalized constraint violation.
@@ -86,6 +87,29 @@ class Evaluation:
         return cls(**d)
 
 
+class Neighbours:
+    """The period-map Jacobians of the designs evaluated so far: the next evaluation's orbit
+    search uses the one of the nearest design (search vector over every variable, same
+    position reference and friction coefficient). Its order of evaluation is the search's,
+    so the warm starts, like the search, do not depend on the number of processes."""
+
+    def __init__(self) -> None:
+        self._seen: list[tuple[tuple[str, float], np.ndarray, np.ndarray]] = []
+
+    @staticmethod
+    def _where(d: Design) -> tuple[tuple[str, float], np.ndarray]:
+        return (d.position_reference, d.friction_mu), d.vector(VARIABLES)
+
+    def nearest(self, d: Design) -> np.ndarray | None:
+        kind, v = self._where(d)
+        near = [(float(np.abs(u - v).max()), g) for k, u, g in self._seen if k == kind]
+        return min(near, key=lambda t: t[0])[1] if near else None
+
+    def add(self, d: Design, guess: np.ndarray | None) -> None:
+        if guess is not None:
+            self._seen.append((*self._where(d), guess))
+
+
 def _reasons(e: Evaluation, c: Constraints) -> list[str]:
     out = []
     if e.speed_error > c.speed_tolerance:
@@ -109,19 +133,25 @@ def evaluate(
     orbit: OrbitSettings,
     norm: NormSettings,
     c: Constraints,
-) -> Evaluation:
+    guess: np.ndarray | None = None,
+) -> tuple[Evaluation, np.ndarray | None]:
     """Orbit (Assumptions 1-2), exact Jacobians (eq. 9, 28-30, trap 1), the invariant
     coordinates when re-anchored, and the certified periodic H2 norm from w to the
-    survival output (:mod:`robustgait.analysis.certify.periodic_h2`)."""
+    survival output (:mod:`robustgait.analysis.certify.periodic_h2`).
+
+    ``guess``, a neighbouring design's period-map Jacobian, shortens the orbit search
+    (:func:`~robustgait.analysis.orbit.find_orbit`); the evaluation's own (exact, from the
+    step Jacobians it computes anyway) is returned beside it for the next design (None
+    without an orbit)."""
     t0 = time.perf_counter()
     e = Evaluation(design, key)
     loop = make_loop(design)
     try:
-        orb = find_orbit(loop, orbit)
+        orb = find_orbit(loop, orbit, J_guess=guess)
     except OrbitError as exc:
         e.reason = f"no orbit: {exc}"
         e.wall_s = time.perf_counter() - t0
-        return e
+        return e, None
     M, dt, v_cmd = loop.M, loop.sched.dt_s, loop.sched.speed_mps
     velocity = np.array([v_cmd, 0.0]) + orb.drift_m / (M * dt)
     e.speed_mps = float(velocity[0])
@@ -129,14 +159,15 @@ def evaluate(
     e.margin_N = float(orb.constraint_margin_N)
     qps = [s.qp for s in orb.solutions]
     lin = exact_linearization(loop, orb.Z, qps)
+    found = monodromy(loop, lin.A_cl, orb.Z[0, :NX])[:NX]
     legs = [loop.sched.stance_legs(k) for k in range(M)]
-    Cz = survival_output(orb.Z, legs, norm.hips_xy, norm.budgets, input_jacobians(loop, orb.Z, qps))
+    Cz = survival_output(orb.Z, legs, norm.hips_xy, norm.budgets, lin.D_u)
     try:
         A, _B, E, C, _S, _defect = law_coordinates(loop.mpc.reanchored, lin.A_cl, lin.B, lin.E, Cz)
     except ValueError as exc:
         e.reason = str(exc)
         e.wall_s = time.perf_counter() - t0
-        return e
+        return e, found
     e.rho = spectral_radius(periodic_product(A))
     G = E * np.asarray(norm.w_scale_N)[None, None, :]
     h2 = periodic_h2(*shaped(A, G, C, norm.correlation))
@@ -147,4 +178,4 @@ def evaluate(
     e.feasible = not reasons
     e.reason = "; ".join(reasons)
     e.wall_s = time.perf_counter() - t0
-    return e
+    return e, found
