@@ -47,13 +47,18 @@ class Linearization:
         return self.A_cl.shape[1]
 
 
-def complex_step_jacobian(f, x0: np.ndarray, h: float = CS_STEP, batched: bool = False) -> np.ndarray:
+def complex_step_jacobian(
+    f, x0: np.ndarray, h: float = CS_STEP, batched: bool = False, value: bool = False
+):
     """d f / d x at x0 by complex steps, one column per coordinate; ``batched``: f takes every
-    stepped point at once, (n, n) -> (n, m), and the columns come from one call."""
+    stepped point at once, (n, n) -> (n, m), and the columns come from one call, and with
+    ``value`` the pair (Jacobian, f(x0)), f(x0) being the real part of the first row."""
     if batched:
         X = x0.astype(complex)[None, :].repeat(x0.size, axis=0)
         X[np.arange(x0.size), np.arange(x0.size)] += 1j * h
-        return (np.imag(f(X)) / h).T
+        FX = f(X)
+        J = (np.imag(FX) / h).T
+        return (J, np.real(FX[0])) if value else J
     cols = []
     for j in range(x0.size):
         xc = x0.astype(complex)
@@ -71,24 +76,26 @@ def step_jacobians(
     input pi(k, z) goes through the QP's KKT system (D_u = d pi / d z, by complex steps at the
     orbit's active set, :func:`input_jacobian`); the plant step F(z, u, w) is differentiated
     on its own, in the stance forces only (pi gives the swing legs none), and the chain rule
-    dF/dz = F_z + F_u D_u gives the closed loop. D_u is one batched build and KKT solve and
-    serves both A and the tune stage's survival output (which used to take 32 column-by-column
-    solves per sample); A agrees with the complex step through the whole step to rounding.
+    dF/dz = F_z + F_u D_u gives the closed loop. D_u is one batched build and KKT solve (its
+    real part is pi itself) and serves both A and the tune stage's survival output; the
+    plant's columns (z, stance forces, w) are one batched plant step. A agrees with the
+    complex step through the whole step to rounding.
     """
-    zero_w = np.zeros(NW)
-    D_u = input_jacobian(loop, k, qp, z)
-    u0 = first_input_at_active_set(loop, k, qp, z)
-    F_z = complex_step_jacobian(lambda zc: loop.advance(k, zc, u0, zero_w), z)
+    D_u, u0 = input_jacobian(loop, k, qp, z, value=True)
     stance = np.flatnonzero(loop.stance_mask(k))  # swing rows of D_u and columns of B are 0
-
-    def plant(uc: np.ndarray) -> np.ndarray:
-        u = u0.astype(uc.dtype)
-        u[stance] += uc
-        return loop.advance(k, z, u, zero_w)
-
-    B = np.zeros((z.size, NU))
-    B[:, stance] = complex_step_jacobian(plant, np.zeros(stance.size))
-    E = complex_step_jacobian(lambda wc: loop.advance(k, z, u0, wc), zero_w)
+    # one batched plant step: rows perturb z (n), the stance forces, then w (3)
+    n, ns = z.size, stance.size
+    rows = np.arange(n + ns + NW)
+    Zc = np.repeat(z.astype(complex)[None, :], rows.size, axis=0)
+    Uc = np.repeat(u0.astype(complex)[None, :], rows.size, axis=0)
+    Wc = np.zeros((rows.size, NW), dtype=complex)
+    Zc[rows[:n], np.arange(n)] += 1j * CS_STEP
+    Uc[rows[n : n + ns], stance] += 1j * CS_STEP
+    Wc[rows[n + ns :], np.arange(NW)] += 1j * CS_STEP
+    dF = (np.imag(loop.advance(k, Zc, Uc, Wc)) / CS_STEP).T  # (n, n + ns + 3)
+    F_z, E = dF[:, :n], dF[:, n + ns :]
+    B = np.zeros((n, NU))
+    B[:, stance] = dF[:, n : n + ns]
     return F_z + B[:, stance] @ D_u[stance], B, E, D_u
 
 
@@ -111,11 +118,14 @@ def first_input_at_active_set(
     return loop.mpc.first_input(data, loop.mpc.solve_at_active_set(data, qp))
 
 
-def input_jacobian(loop: TemplateLoop, k: int, qp: QPResult, z: np.ndarray) -> np.ndarray:
+def input_jacobian(
+    loop: TemplateLoop, k: int, qp: QPResult, z: np.ndarray, value: bool = False
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """d pi(k, z) / d z (12, n) of the MPC's first input, by complex steps through the KKT
-    system at the active set of ``qp``, every column in one batched build and solve."""
+    system at the active set of ``qp``, every column in one batched build and solve; with
+    ``value`` also pi(k, z) itself, the real part of the same solve (equal to rounding)."""
     return complex_step_jacobian(
-        lambda zc: first_input_at_active_set(loop, k, qp, zc), z, batched=True
+        lambda zc: first_input_at_active_set(loop, k, qp, zc), z, batched=True, value=value
     )
 
 

@@ -472,7 +472,7 @@ class ConvexMPC:
         rhs = [self.h[qp.active_rows]]
         if qp.active_bounds.any():
             idx = np.flatnonzero(qp.active_bounds)
-            E = np.zeros((idx.size, data.H.shape[0]))
+            E = np.zeros((idx.size, data.H.shape[-1]))
             E[np.arange(idx.size), idx] = 1.0
             rows.append(E)
             at_upper = np.abs(qp.x[idx] - self.ub[idx]) < np.abs(qp.x[idx] - self.lb[idx])

@@ -109,10 +109,10 @@ def force_sums(
     u: np.ndarray, w: np.ndarray, feet: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(sum_j f_j + w, sum_j f_j, sum_j p_j x f_j) of :func:`srb_rhs` from the stance forces
-    u (12,), the COM force w (3,) and the world feet (4, 3)."""
-    f = u.reshape(4, 3)
-    f_contact = f.sum(axis=0)
-    pf_sum = cross(feet, f).sum(axis=0)
+    u (..., 12), the COM force w (..., 3) and the world feet (..., 4, 3)."""
+    f = u.reshape(*u.shape[:-1], 4, 3)
+    f_contact = f.sum(axis=-2)
+    pf_sum = cross(feet, f).sum(axis=-2)
     return f_contact + w, f_contact, pf_sum
 
 
@@ -126,7 +126,12 @@ def srb_step(
     substeps: int,
 ) -> np.ndarray:
     """One sample of the nonlinear plant (eq. 1) with zero-order-hold u and w: RK4 with
-    substeps. ``feet`` (4, 3) are world foot positions; swing legs must have zero force."""
+    substeps. ``feet`` (4, 3) are world foot positions; swing legs must have zero force.
+    x (B, 12), u (B, 12), w (B, 3) and feet (B, 4, 3) step B states, one after another."""
+    if x.ndim > 1:
+        return np.stack([
+            srb_step(params, x[i], u[i], w[i], feet[i], dt_s, substeps) for i in range(x.shape[0])
+        ])  # fmt: skip
     f_sum, f_contact, pf_sum = force_sums(u, w, feet)
     h = dt_s / substeps
     for _ in range(substeps):
@@ -150,15 +155,24 @@ def srb_step_compiled(
     """:func:`srb_step` through the kernel :func:`srb_rk4` (real or complex): about 15x
     faster, equal to rounding (not bit for bit: the compiler may fuse multiply-adds). The tune
     stage's evaluations use it; every stage after it uses :func:`srb_step`, so the paper's
-    spec reproduces its gains exactly."""
+    spec reproduces its gains exactly. A batch (B, ...) has its force sums formed at once and
+    the kernel run per state."""
     f_sum, f_contact, pf_sum = force_sums(u, w, feet)
     dtype = np.result_type(x, f_sum, pf_sum, np.float64)
     p = params
-    return srb_rk4(
-        p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, np.asarray(x, dtype),
-        np.asarray(f_sum, dtype), np.asarray(f_contact, dtype), np.asarray(pf_sum, dtype),
-        dt_s / substeps, substeps,
-    )  # fmt: skip
+    x, f_sum = np.asarray(x, dtype), np.asarray(f_sum, dtype)
+    f_contact, pf_sum = np.asarray(f_contact, dtype), np.asarray(pf_sum, dtype)
+    h = dt_s / substeps
+
+    def one(i):
+        return srb_rk4(
+            p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, x[i], f_sum[i], f_contact[i],
+            pf_sum[i], h, substeps,
+        )  # fmt: skip
+
+    if x.ndim == 1:
+        return one(Ellipsis)
+    return np.stack([one(i) for i in range(x.shape[0])])
 
 
 @kernel

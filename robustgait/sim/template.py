@@ -67,10 +67,10 @@ class TemplateLoop:
         return np.repeat(self.sched.contact(k), 3).astype(float)
 
     def feet_world(self, k: int, z: np.ndarray) -> np.ndarray:
-        """(4, 3) foot positions for the plant; swing feet carry no force (placeholder 0)."""
-        feet = np.zeros((4, 3), dtype=z.dtype)
+        """(..., 4, 3) foot positions for the plant; swing feet carry no force (placeholder 0)."""
+        feet = np.zeros((*z.shape[:-1], 4, 3), dtype=z.dtype)
         for s, leg in enumerate(self.sched.stance_legs(k)):
-            feet[leg, 0:2] = z[NX + 2 * s : NX + 2 * s + 2]
+            feet[..., leg, 0:2] = z[..., NX + 2 * s : NX + 2 * s + 2]
         return feet
 
     def advance(
@@ -78,21 +78,26 @@ class TemplateLoop:
     ) -> np.ndarray:
         """Plant step, shift with the reference, and foothold choice at touchdown; ``dp``
         (2, 2), when given, is added to the new footholds (the foothold channel of
-        :mod:`robustgait.analysis.foothold_channel`; ignored unless k + 1 is a touchdown)."""
+        :mod:`robustgait.analysis.foothold_channel`; ignored unless k + 1 is a touchdown).
+        z (B, 16), u (B, 12) and w (B, 3) advance B states at once (the complex-step Jacobians
+        of :func:`robustgait.analysis.jacobians.step_jacobians`)."""
         x = self._plant(
-            self.params, z[:NX], u, w, self.feet_world(k, z), self.sched.dt_s, self.substeps
+            self.params, z[..., :NX], u, w, self.feet_world(k, z), self.sched.dt_s, self.substeps
         )
         shift = self.sched.speed_mps * self.sched.dt_s
         x = x.copy()
-        x[0] = x[0] - shift
+        x[..., 0] = x[..., 0] - shift
         if self.sched.is_touchdown(k + 1):
-            p = self.footholds(k + 1, x).reshape(-1)
+            if x.ndim == 1:
+                p = self.footholds(k + 1, x).reshape(-1)
+            else:
+                p = np.stack([self.footholds(k + 1, xi).reshape(-1) for xi in x])
             if dp is not None:
                 p = p + dp.reshape(-1)
         else:
-            p = z[NX:].copy()
-            p[0::2] = p[0::2] - shift
-        return np.concatenate([x, p])
+            p = z[..., NX:].copy()
+            p[..., 0::2] = p[..., 0::2] - shift
+        return np.concatenate([x, p], axis=-1)
 
     def step(
         self,
