@@ -77,3 +77,41 @@ def test_foot_placement_that_fights_tracking_is_refused():
     )
     with pytest.raises(OrbitError, match="orbit|diverged"):
         find_orbit(template_loop(spec), orbit_settings(spec))
+
+
+def _warm_orbit(spec, J_guess):
+    messages: list[str] = []
+    orb = find_orbit(template_loop(spec), orbit_settings(spec), messages.append, J_guess)
+    return orb, messages
+
+
+def test_a_neighbours_jacobian_finds_the_same_orbit_by_broyden(spec, orbit):
+    """The tune stage's warm start: a neighbouring design's period-map Jacobian ends the
+    simulation early and Broyden's method finishes, with no Jacobian evaluated; the orbit is the
+    one the cold search (51 periods, exact Newton) finds."""
+    from dataclasses import replace
+
+    from robustgait.analysis.jacobians import exact_linearization
+    from robustgait.analysis.orbit import monodromy
+    from robustgait.assemble import apply_design, design_of
+
+    d = design_of(spec)
+    near = apply_design(spec, replace(d, q_v=1.3 * d.q_v, q_att=0.8 * d.q_att))
+    loop_n = template_loop(near)
+    orb_n = find_orbit(loop_n, orbit_settings(near))
+    lin = exact_linearization(loop_n, orb_n.Z, [s.qp for s in orb_n.solutions])
+    J = monodromy(loop_n, lin.A_cl, orb_n.Z[0, :NX])[:NX]
+    warm, messages = _warm_orbit(spec, J)
+    assert any("quasi-Newton iterations" in m for m in messages), messages
+    assert not any(m.startswith("Newton") for m in messages), messages
+    assert warm.periods_simulated < orbit.periods_simulated / 2
+    assert warm.period_residual <= 1e-9
+    np.testing.assert_allclose(warm.Z, orbit.Z, atol=1e-9)
+
+
+def test_a_useless_jacobian_falls_back_to_exact_newton(spec, orbit):
+    """A guess far from the period map's Jacobian makes Broyden diverge: exact Newton takes
+    over from the same point and the orbit is still the cold search's."""
+    warm, messages = _warm_orbit(spec, -50.0 * np.eye(NX))
+    assert any(m.startswith("Newton") for m in messages), messages
+    np.testing.assert_allclose(warm.Z, orbit.Z, atol=1e-9)

@@ -19,7 +19,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
 
 from robustgait.analysis.certify import periodic_product
 from robustgait.analysis.jacobians import foothold_lift, step_jacobians
@@ -29,6 +28,9 @@ from robustgait.model.invariance import POSITION_ROWS
 from robustgait.model.srb import NX
 from robustgait.sim.template import TemplateLoop
 
+#: A QP inequality within this margin of its bound on the orbit counts as active (Assumption 2
+#: fails): a margin of rounding size (1e-15 N) must not decide feasibility either way.
+ACTIVE_MARGIN_N = 1e-9
 # limits beyond which the transient counts as diverged (not a gait any more)
 MAX_ABS_ANGLE_RAD = 0.7
 MIN_HEIGHT_FRACTION = 0.5
@@ -131,44 +133,74 @@ class OrbitSettings:
 
 
 #: With a neighbour's Jacobian, plain simulation stops at this period-to-period change (or
-#: ``settle_tol``, if larger) and chord iterations finish: the orbit is still the one the
+#: ``settle_tol``, if larger) and quasi-Newton iterations finish: the orbit is still the one the
 #: standing start converges to (13 periods instead of 51 on the shipped gait).
 WARM_SETTLE_TOL = 1e-3
-#: Chord iterations at most; each must shrink the residual by CHORD_RATE, else Newton takes over.
-CHORD_ITERS = 20
-CHORD_RATE = 0.5
+#: Quasi-Newton iterations at most; a residual above BROYDEN_GROWTH times the first hands over
+#: to exact Newton.
+BROYDEN_ITERS = 12
+BROYDEN_GROWTH = 2.0
+#: Secant pairs from the last periods of the plain simulation (x_{p+1} = P(x_p) gives
+#: G(x_p) = x_{p+1} - x_p for free) that update the neighbour's Jacobian before the first step.
+SECANT_PAIRS = 4
 
 
-def _chord(
-    loop: TemplateLoop, o: OrbitSettings, x: np.ndarray, J: np.ndarray, free: np.ndarray, say
+def _secant_update(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Broyden's (good) rank-one update of B ~ G' so that B s = y."""
+    return B + np.outer(y - B @ s, s) / (s @ s)
+
+
+def _broyden(
+    loop: TemplateLoop,
+    o: OrbitSettings,
+    x: np.ndarray,
+    J: np.ndarray,
+    free: np.ndarray,
+    starts: list[np.ndarray],
+    say,
 ) -> tuple[np.ndarray, list[float]] | None:
-    """Shooting with a neighbour's period-map Jacobian ``J`` (12 x 12) held fixed (the chord
-    method: x <- x - (J - I)^-1 (P(x) - x), linear convergence at the rate ||(J - I)^-1
-    (J* - J)||, no Jacobian evaluated). Returns the start and the residuals, or None when the
-    residual stops shrinking (then exact Newton goes on from ``x``)."""
-    lu = lu_factor(J[np.ix_(free, free)] - np.eye(free.size))
+    """Shooting on G(x) = P(x) - x with Broyden's (good) method, started from a neighbour's
+    period-map Jacobian ``J`` (12 x 12): G' ~ B = J - I, first updated with the secant pairs of
+    the simulation's last period ``starts`` (free rows, ending at x), then x <- x - B^-1 G(x)
+    and after each step s with change y of G the update B <- B + (y - B s) s^T / (s^T s), so no
+    Jacobian is evaluated (superlinear convergence near the orbit). Returns the start and the
+    residuals, or None when it does not converge (then exact Newton goes on from ``x``)."""
+    B = J[np.ix_(free, free)] - np.eye(free.size)
+    G = [b - a for a, b in zip(starts[:-1], starts[1:], strict=True)]  # G(starts[i])
+    for i in range(len(G) - 1):
+        B = _secant_update(B, starts[i + 1] - starts[i], G[i + 1] - G[i])
+    if G:  # the pair (starts[-2], x) once G(x) is known, in the first iteration below
+        g_prev, s_prev = G[-1], starts[-1] - starts[-2]
+    else:
+        g_prev = s_prev = None
     residuals: list[float] = []
-    for it in range(CHORD_ITERS):
+    for it in range(BROYDEN_ITERS):
         Z, _U, _s = period_map(loop, x)
         for k in range(0, loop.M + 1, 10):
-            _check_sane(loop, Z[k], f"chord iteration {it}, sample {k}")
-        res = Z[-1, free] - x[free]
-        residuals.append(float(np.abs(res).max()))
+            _check_sane(loop, Z[k], f"quasi-Newton iteration {it}, sample {k}")
+        g = Z[-1, free] - x[free]
+        residuals.append(float(np.abs(g).max()))
         if residuals[-1] <= 0.01 * o.period_residual_tol:
-            say(f"{it} chord iterations, residual {residuals[-1]:.2e}")
+            say(f"{it} quasi-Newton iterations, residual {residuals[-1]:.2e}")
             return x, residuals
-        if it > 0 and residuals[-1] > CHORD_RATE * residuals[-2]:
+        if residuals[-1] > BROYDEN_GROWTH * residuals[0]:
             return None
+        if g_prev is not None:
+            B = _secant_update(B, s_prev, g - g_prev)
+        s_prev = -np.linalg.solve(B, g)
+        g_prev = g
         x = x.copy()
-        x[free] -= lu_solve(lu, res)
+        x[free] += s_prev
     return None
 
 
 def _settle(loop: TemplateLoop, o: OrbitSettings, free: np.ndarray, say, tol: float):
     """Plain simulation from the standing start until the period-to-period change is below
-    ``tol``; returns the start of the last period, the periods simulated and the
-    observed contraction."""
+    ``tol``; returns the start of the next period, the periods simulated, the observed
+    contraction and the last :data:`SECANT_PAIRS` + 1 period starts (free rows; the last is
+    the returned start)."""
     x = loop.initial_state()[:NX]
+    starts = [x[free]]
     changes: list[float] = []
     p = 0
     for p in range(1, o.max_periods + 1):
@@ -178,6 +210,7 @@ def _settle(loop: TemplateLoop, o: OrbitSettings, free: np.ndarray, say, tol: fl
         change = float(np.abs(Z[-1, free] - x[free]).max())
         changes.append(change)
         x = _restart(loop, Z[-1, :NX])
+        starts = [*starts[-SECANT_PAIRS:], x[free]]
         if change < tol:
             break
         if p >= 30 and change > 0.5 * changes[p - 20]:
@@ -198,7 +231,7 @@ def _settle(loop: TemplateLoop, o: OrbitSettings, free: np.ndarray, say, tol: fl
         observed = float((tail[-1] / tail[0]) ** (1.0 / (len(tail) - 1)))
     else:
         observed = float("nan")
-    return x, p, observed
+    return x, p, observed, starts
 
 
 def _newton(loop: TemplateLoop, o: OrbitSettings, x: np.ndarray, free: np.ndarray, say):
@@ -228,14 +261,15 @@ def find_orbit(
 
     ``J_guess``, the period map's Jacobian d x~_M / d x~_0 (12 x 12) of a nearby loop (the
     tune stage's neighbouring design), ends the simulation early (:data:`WARM_SETTLE_TOL`)
-    and replaces Newton by chord iterations with it; exact Newton takes over if they stall.
+    and replaces Newton by Broyden's method started from it (:func:`_broyden`); exact Newton
+    takes over if that does not converge.
     Either way the orbit is the one the standing start converges to, to
     ``period_residual_tol``; ``observed_contraction`` is then read off fewer periods."""
     say = progress or (lambda _msg: None)
     free = _free_rows(loop)
     tol = o.settle_tol if J_guess is None else max(o.settle_tol, WARM_SETTLE_TOL)
-    x, p, observed = _settle(loop, o, free, say, tol)
-    warm = None if J_guess is None else _chord(loop, o, x, J_guess, free, say)
+    x, p, observed, starts = _settle(loop, o, free, say, tol)
+    warm = None if J_guess is None else _broyden(loop, o, x, J_guess, free, starts, say)
     x, residuals = warm if warm is not None else _newton(loop, o, x, free, say)
     Z, U, sols = period_map(loop, x)
     resid = float(np.abs(Z[-1, free] - Z[0, free]).max())
@@ -245,7 +279,7 @@ def find_orbit(
             f"{o.period_residual_tol:.0e}; raise orbit.newton_iters or check the gait"
         )
     margin = min(s.margin_N for s in sols)
-    if margin <= 0:
+    if margin <= ACTIVE_MARGIN_N:
         raise OrbitError(
             f"the orbit touches a QP inequality (margin {margin:.2e} N), so Assumption 2 fails; "
             "raise mpc.friction_mu or lower the speed"
