@@ -134,8 +134,9 @@ class OrbitSettings:
 
 #: With a neighbour's Jacobian, plain simulation stops at this period-to-period change (or
 #: ``settle_tol``, if larger) and quasi-Newton iterations finish: the orbit is still the one the
-#: standing start converges to (13 periods instead of 51 on the shipped gait).
-WARM_SETTLE_TOL = 1e-3
+#: standing start converges to (6 periods and 3 iterations instead of 51 periods and exact
+#: Newton on the shipped gait; the shipped search's 120 evaluations are unchanged).
+WARM_SETTLE_TOL = 1e-2
 #: Quasi-Newton iterations at most; a residual above BROYDEN_GROWTH times the first hands over
 #: to exact Newton.
 BROYDEN_ITERS = 12
