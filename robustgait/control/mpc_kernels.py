@@ -51,7 +51,8 @@ def build_qp(
     # footholds of the 4 slots: current stance pair, then the pair touching down next
     c, s = math.cos(x[8]), math.sin(x[8])
     slot_xy = np.empty((4, 2))
-    slot_xy[0:2] = st
+    for j in range(2):
+        slot_xy[j, 0], slot_xy[j, 1] = st[j, 0], st[j, 1]
     tt = t_td[km]
     r0, r1 = x[0] + x[3] * tt, x[1] + x[4] * tt
     for j in range(2):
@@ -72,8 +73,8 @@ def build_qp(
     hat = np.zeros((3, 3))
     for i in range(N):
         for leg in range(2):
-            p = slot_xy[slots[km, i, leg]]
-            a0, a1, a2 = p[0] - x[0], p[1] - x[1], -x[2]
+            sl = slots[km, i, leg]
+            a0, a1, a2 = slot_xy[sl, 0] - x[0], slot_xy[sl, 1] - x[1], -x[2]
             hat[0, 1], hat[0, 2] = -a2, a1
             hat[1, 0], hat[1, 2] = a2, -a0
             hat[2, 0], hat[2, 1] = -a1, a0
