@@ -4,8 +4,11 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 SPEC   ?= gaits/trot_0p5.toml
-# `run` installs only the core dependencies; the tests install the dev extra (pytest, ruff,
-# hypothesis) and the dask and rl extras their tests use.
+# `run` installs only the core dependencies; the tests install the dev extra (pytest,
+# pytest-xdist, ruff, hypothesis) and the dask and rl extras their tests use. The tests run in
+# TEST_WORKERS processes (pytest-xdist; the CI machine has 2 cores): each builds the session's
+# pipeline fixtures once.
+TEST_WORKERS ?= 2
 CORE   := $(VENV)/.installed-core
 DEV    := $(VENV)/.installed-dev
 
@@ -25,11 +28,11 @@ run: $(CORE)
 
 test: $(DEV)
 	$(VENV)/bin/ruff check robustgait tests bench studies
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -n $(TEST_WORKERS)
 
 test-fast: $(DEV)
 	$(VENV)/bin/ruff check robustgait tests bench studies
-	$(VENV)/bin/pytest -m "not slow"
+	$(VENV)/bin/pytest -n $(TEST_WORKERS) -m "not slow"
 
 bench: $(CORE)
 	$(PY) bench/run.py
