@@ -5,9 +5,12 @@ nonlinear template with the observer, and the stage's record."""
 
 from __future__ import annotations
 
+import shutil
+
 import h5py
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from robustgait.analysis.certify.periodic_h2 import periodic_h2, shaped
 from robustgait.analysis.jacobians import disturbance_jacobians
@@ -17,9 +20,11 @@ from robustgait.analysis.observer_channel import (
     observer_force_gain,
     observer_loop,
 )
+from robustgait.cli import app
 from robustgait.control.robust_law import RobustLaw
 from robustgait.model.srb import NX
 from robustgait.validation.laws import damper_gain
+from tests.conftest import PAPER_SPEC
 from tests.reference.mpc import solve_differences
 
 
@@ -131,9 +136,17 @@ def test_a_force_term_designed_on_the_observer_loop(loop, orbit, exact_lin) -> N
     assert best.h2.certified and best.h2.norm_sq < 0.95 * without.norm_sq
 
 
-def test_synth_records_the_observer_grid(pipeline) -> None:
-    """synth.h5/periodic_observer: the grid, its least certified point, and J_w."""
+def test_synth_records_the_observer_grid_only_when_asked(pipeline, tmp_path) -> None:
+    """synth.h5/periodic_observer (synth.observer_grid, a study no controller reads): the grid,
+    its least certified point, and J_w; by default synth leaves it out."""
     with h5py.File(pipeline / "synth.h5") as h:
+        assert "periodic_observer" not in h and "periodic_observer_bound" in h
+    for s in ("tune", "gait", "linearize", "floquet"):
+        shutil.copy(pipeline / f"{s}.h5", tmp_path / f"{s}.h5")
+    args = ["synth", str(PAPER_SPEC), "--out", str(tmp_path), "--set", "synth.observer_grid=true"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    with h5py.File(tmp_path / "synth.h5") as h:
         g = h["periodic_observer"]
         norms = g["survival_h2"][()]
         assert norms.shape == (g["gains"].shape[0], g["feedforwards"].shape[0])

@@ -190,6 +190,12 @@ class Synth(_Frozen):
         description="h2_observer: the share c of the observer's estimate cancelled on the "
         "first input in that design (validate.observer_feedforward: the plain observer's)",
     )
+    observer_grid: bool = Field(
+        False,
+        description="the disturbance-observer study: certified survival norms of the normal "
+        "MPC predicting with the observer's estimate on a grid of filter gains L and "
+        "feedforward shares c (synth.h5/periodic_observer); no controller reads it",
+    )
     output: Literal["paper", "survival"] = Field(
         "paper",
         description="paper: z = r (plus the W_x rows), eq. (9)'s C; survival: the tune stage's "

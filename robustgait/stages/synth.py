@@ -396,13 +396,14 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         f"as a change of the tracked velocity: {np.sqrt(vel.h2.norm_sq):.4f} "
         f"(rho {vel.h2.rho:.4f}, ||K_r|| {np.linalg.norm(vel.K, 2):.3g})"
     )
-    root.groups["periodic_observer"], od = observer_group(spec, A_law, B_law, E_law, ch)
-    progress(
-        "with a disturbance observer in the MPC's prediction: "
-        + ", ".join(f"L {L:g} {n:.4f}" for L, n in zip(od.gains, od.norms[:, 0], strict=True))
-        + f" (c 0); the grid's least {np.sqrt(od.h2.norm_sq):.4f} at L {od.gain:g}, "
-        f"c {od.feedforward:g}"
-    )
+    if spec.synth.observer_grid:
+        root.groups["periodic_observer"], od = observer_group(spec, A_law, B_law, E_law, ch)
+        progress(
+            "with a disturbance observer in the MPC's prediction: "
+            + ", ".join(f"L {L:g} {n:.4f}" for L, n in zip(od.gains, od.norms[:, 0], strict=True))
+            + f" (c 0); the grid's least {np.sqrt(od.h2.norm_sq):.4f} at L {od.gain:g}, "
+            f"c {od.feedforward:g}"
+        )
     root.groups["periodic_observer_bound"], ob = observer_bound_group(
         spec, A_law, B_law, E_law, ch, Lambda_inv
     )
