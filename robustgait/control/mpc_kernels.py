@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from robustgait.control import robust_law
 from robustgait.control.dense_kernels import cholesky_in_place, cholesky_solve
 from robustgait.jit import kernel
 from robustgait.model.schedule import raibert_xy
@@ -171,7 +170,8 @@ def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
         act_b[i] = abs(lam[i]) > tol
     for i in range(act_r.shape[0]):
         act_r[i] = abs(lam[n + i]) > tol
-    u0[:] = 0.0
+    for i in range(u0.shape[0]):
+        u0[i] = 0.0
     for s in range(2):
         for c in range(3):
             u0[3 * legs0[s] + c] = U[3 * s + c]
@@ -179,7 +179,11 @@ def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
     for j in range(n // 3):
         fx, fy, fz = U[3 * j], U[3 * j + 1], U[3 * j + 2]
         m = min(m, mu_c * fz - abs(fx), mu_c * fz - abs(fy), fz, f_max - fz)
-    first = act_r[:8].any() or act_b[:6].any()  # an inequality of u_0 (2 legs) is active
+    first = False  # an inequality of u_0 (its 8 cone rows or 6 bounds) is active
+    for i in range(8):
+        first = first or act_r[i]
+    for i in range(6):
+        first = first or act_b[i]
     return m, first
 
 
@@ -199,5 +203,4 @@ def warm_up() -> None:
                np.zeros(n, dtype=bool), np.zeros(8, dtype=bool), np.zeros(12))  # fmt: skip
     interior_solution(np.eye(n), np.zeros(n), np.zeros((8, n)), np.zeros(8), -np.ones(n),
                       np.ones(n), np.zeros((n, n)), np.zeros(n))  # fmt: skip
-    robust_law.warm_up()
     raibert_xy(np.zeros(2), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, np.zeros(2))

@@ -102,6 +102,9 @@ class RobustLaw:
     observer_feedforward: float = 0.0  # the share c of the estimate also cancelled on u_0
     observer_innovation_N: float | None = None  # each innovation component clipped (N)
 
+    def __post_init__(self) -> None:
+        warm_up()  # compiled (or loaded from numba's cache) before any timed step uses it
+
     @property
     def M(self) -> int:
         return self.contact.shape[0]
