@@ -230,6 +230,13 @@ def srb_rk4(m, g, J, Jinv, x, f_sum, f_c, pf, h, substeps):  # fmt: skip
     return x
 
 
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`srb_rk4`, real and complex."""
+    for dtype in (np.float64, np.complex128):
+        z3 = np.zeros(3, dtype)
+        srb_rk4(1.0, 9.81, np.eye(3), np.eye(3), np.zeros(NX, dtype), z3, z3, z3, 1e-3, 1)
+
+
 def A_op(dt_s: float) -> np.ndarray:
     """Constant state matrix of the Euler discretization (26) of eq. (25)."""
     A = np.eye(NX)
