@@ -5,7 +5,9 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 SPEC   ?= gaits/trot_0p5.toml
 # `run` installs only the core dependencies; the tests install the dev extra (pytest,
-# pytest-xdist, ruff, hypothesis) and the dask and rl extras their tests use. The tests run in
+# pytest-xdist, ruff, hypothesis) and the dask and rl extras their tests use. --no-compile:
+# Python compiles the modules it imports on first use, instead of pip compiling every file it
+# installs (the core install 30 s -> 18 s with a warm pip cache). The tests run in
 # TEST_WORKERS processes (pytest-xdist; the CI machine has 2 cores): each builds the session's
 # pipeline fixtures once.
 TEST_WORKERS ?= 2
@@ -16,11 +18,11 @@ DEV    := $(VENV)/.installed-dev
 
 $(CORE): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e .
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-compile -e .
 	touch $(CORE)
 
 $(DEV): $(CORE)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-compile -e '.[dev]'
 	touch $(DEV)
 
 run: $(CORE)
