@@ -11,6 +11,10 @@ SPEC   ?= gaits/trot_0p5.toml
 # TEST_WORKERS processes (pytest-xdist; the CI machine has 2 cores): each builds the session's
 # pipeline fixtures once.
 TEST_WORKERS ?= 2
+# Python writes each module's bytecode on its first import, even where the environment says not
+# to: without it every process (each test worker, each campaign worker) compiles the sources of
+# numpy, scipy, cvxpy and matplotlib again (about 3 s per process here).
+export PYTHONDONTWRITEBYTECODE :=
 CORE   := $(VENV)/.installed-core
 DEV    := $(VENV)/.installed-dev
 

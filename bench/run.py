@@ -2,13 +2,15 @@
 
 1. MPC build + solve per QP backend on the default gait's orbit states (median, p99), Python
    included. Target: <= 150 us median with daqp.
-2. Wall time of each stage and of the whole `robustgait run --force` on the default gait.
-   Target: <= 30 s on the 2-core machine, excluding installation.
+2. Wall time of each stage and of the whole `robustgait run --force` on the default gait, with
+   numba's cache empty as on a fresh clone. Targets (issue 27): tune <= 15 s, synth <= 8 s,
+   every stage together <= 25 s on the 2-core machine.
 3. `bench_wbc.py`: the WBC alone, standing.
 4. `bench_a1.py`: the full-order loop on flat ground with campaign logging, per component, as
    ratios to a bare mj_step and to plain daqp calls in the same run.
 5. `bench_campaign.py`: campaign throughput and the estimated wall time of Fig. 6.
-6. `bench_tune.py`: one tune evaluation, compiled SRB step against the numpy RK4.
+6. `bench_tune.py`: the tune stage cold and warm (``--against REF``: beside another commit's
+   search, evaluation by evaluation).
 7. `bench_rmpc.py`: the RL-based robust MPC's QP and sample times against the normal MPC's,
    on the paper's configuration (the comparison of Fig. 10 reports 4.2 / 10.9 ms).
 
@@ -72,13 +74,16 @@ def bench_pipeline() -> None:
             [str(exe), "run", str(SPEC), "--out", out, "--force"],
             check=True,
             capture_output=True,
-            env={**os.environ},
+            env={**os.environ, "NUMBA_CACHE_DIR": str(Path(out) / "numba")},
         )
         wall = time.perf_counter() - t0
-        print("\nStage wall times, default gait (s)")
-        for stage in ("gait", "linearize", "floquet", "synth"):
+        print("\nStage wall times, default gait, numba's cache empty (s)")
+        total = 0.0
+        for stage in ("tune", "gait", "linearize", "floquet", "synth"):
             art = load(Path(out) / f"{stage}.h5")
+            total += art.attrs["wall_time_s"]
             print(f"  {stage:10s} {art.attrs['wall_time_s']:6.2f}")
+        print(f"  {'all':10s} {total:6.2f}")
         syn = load(Path(out) / "synth.h5")
         for norm in ("h2", "hinf"):
             print(f"    {norm} LMI solve {syn.group(norm).attrs['solve_time_s']:6.2f}")
