@@ -4,7 +4,7 @@ Runs a small A1 campaign of one controller (random forces, the process pool over
 and reports the throughput as simulated seconds per wall second summed over all workers, and
 from it the estimated wall time of one controller's Fig. 6 campaign: 300 seeds x 30 s (an
 upper bound: failed runs stop early). Worker start-up is included in the wall time, as it is
-in a real campaign. Target (issue 27): <= 8 min on 2 workers.
+in a real campaign. Target: <= 8 min on 2 workers.
 
     .venv/bin/python bench/bench_campaign.py [--seeds 4] [--duration 30] [--workers N]
         [--controller normal]

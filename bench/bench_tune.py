@@ -4,7 +4,7 @@ wall time is read from tune.h5. With ``--against REF`` the same is run for the c
 REF (checked out in a temporary worktree), alternating A B A B, and the two searches are
 compared evaluation by evaluation: the design asked for, feasibility, and the certified H2.
 
-Target (issue 27): the stage <= 15 s cold on the 2-core machine, choosing the same design
+Target: the stage <= 15 s cold on the 2-core machine, choosing the same design
 (each weight within 1 %, the norm within 0.1 %) as the search it replaces.
 
     .venv/bin/python bench/bench_tune.py [--runs 3] [--against b3122b6]

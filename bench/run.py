@@ -3,7 +3,7 @@
 1. MPC build + solve per QP backend on the default gait's orbit states (median, p99), Python
    included. Target: <= 150 us median with daqp.
 2. Wall time of each stage and of the whole `robustgait run --force` on the default gait, with
-   numba's cache empty as on a fresh clone. Targets (issue 27): tune <= 15 s, synth <= 8 s,
+   numba's cache empty as on a fresh clone. Targets: tune <= 15 s, synth <= 8 s,
    every stage together <= 25 s on the 2-core machine.
 3. `bench_wbc.py`: the WBC alone, standing.
 4. `bench_a1.py`: the full-order loop on flat ground with campaign logging, per component, as
