@@ -228,6 +228,14 @@ def test_paper_spec_reproduces_the_paper_gains(pipeline: Path) -> None:
         assert not h.attrs["search"] and h.attrs["evaluations"] == 1
 
 
+#: The shipped search's choice as the search without warm starts made it (b3122b6: 120
+#: evaluations of 51 simulated periods and exact Newton each): the warm-started search must
+#: choose the same design, each weight within 1 % and the norm within 0.1 %.
+SHIPPED_CHOICE = {"q_r": 418227.0, "q_v": 43457.4, "q_att": 261037.0, "q_w": 780.223,
+                  "raibert_gain_s": 0.03, "friction_mu": 0.7}  # fmt: skip
+SHIPPED_H2 = 2.9093536
+
+
 @pytest.mark.slow
 def test_the_shipped_gait_tunes_and_every_later_stage_uses_the_choice(tmp_path) -> None:
     r = CliRunner().invoke(app, ["run", str(TUNED_SPEC), "--out", str(tmp_path)])
@@ -238,6 +246,10 @@ def test_the_shipped_gait_tunes_and_every_later_stage_uses_the_choice(tmp_path) 
             h.attrs["chosen_feasible"]
             and h.attrs["chosen_h2"] < json.loads(h.attrs["start_h2_json"])["absolute"]
         )
+        assert chosen["position_reference"] == "absolute"
+        for name, value in SHIPPED_CHOICE.items():
+            assert chosen[name] == pytest.approx(value, rel=0.01), name
+        assert h.attrs["chosen_h2"] == pytest.approx(SHIPPED_H2, rel=1e-3)
     with h5py.File(tmp_path / "gait.h5") as h:
         used = json.loads(h.attrs["spec_json"])
         speed = h.attrs["mean_speed_mps"]
