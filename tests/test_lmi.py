@@ -357,3 +357,25 @@ def test_the_active_set_leaves_dominated_vertices_out(planar, norm: str) -> None
     assert len(act.scaling["active_vertices"]) <= 6  # half of the twelve, at most
     vn = ce.vertex_norms_sq(norm, A, originals + copies, act.K, W_V, W_SCALE)
     assert np.all(vn < act.mu)
+
+
+def test_the_synth_stage_solves_both_norms_at_once_as_one_after_the_other(planar) -> None:
+    """synth solves the H2 and H-infinity LMIs in two threads (the SDP solver releases the GIL):
+    the same gains bit for bit as one solve after the other, and a warning raised inside a
+    thread (W_v = 0, trap 5) still reaches the stage's progress, once."""
+    from types import SimpleNamespace
+
+    from robustgait.stages.synth import NORMS, _first_solves
+
+    A, verts = planar
+    spec = SimpleNamespace(synth=SimpleNamespace(solver="CLARABEL"))
+    lines: list[str] = []
+    at_once = _first_solves(spec, A, verts[:2], W_V, W_SCALE, lines.append)
+    for norm in NORMS:
+        alone = synthesize(norm, A, verts[:2], W_V, W_SCALE)
+        np.testing.assert_array_equal(at_once[norm].K, alone.K)
+        assert at_once[norm].mu == alone.mu
+    assert not lines
+    cheap = _first_solves(spec, A, verts[:2], np.zeros((4, 4)), W_SCALE, lines.append)
+    assert sum("h2 synthesis with W_v = 0" in ln for ln in lines) == 1, lines
+    assert cheap["h2"].scaling["K_scaled_norm"] > lmi.CHEAP_CONTROL_GAIN

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -39,6 +40,7 @@ from robustgait.analysis.jacobians import (
     reference_jacobians,
 )
 from robustgait.analysis.lmi import SynthesisResult, synthesize
+from robustgait.analysis.lmi.synthesize import INACCURATE_WARNING
 from robustgait.analysis.observer_channel import (
     ObserverDesign,
     feedforward_split,
@@ -67,16 +69,40 @@ class SynthError(UserError, RuntimeError):
     """An LMI solve that is not optimal, or a gain that fails its certificate."""
 
 
-def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress):
-    """Solve and certify one norm, retrying with the other SDP solver (trap 25)."""
+def _first_solves(spec, A_bar, vertices, W_v, w_scale, progress) -> dict[str, SynthesisResult]:
+    """Every norm's LMIs with ``synth.solver``, solved at once in one thread each: the SDP
+    solver releases the GIL, so two solves take about half the wall time of one after the
+    other. The warnings of both are recorded here, in the calling thread (``catch_warnings``
+    is not thread-safe, so the threads use none), and reported."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", message=INACCURATE_WARNING)
+        with ThreadPoolExecutor(len(NORMS)) as pool:
+            futures = {
+                norm: pool.submit(synthesize, norm, A_bar, vertices, W_v, w_scale,
+                                  solver=spec.synth.solver, quiet_solver=False)  # fmt: skip
+                for norm in NORMS
+            }
+            results = {norm: f.result() for norm, f in futures.items()}
+    for w in caught:
+        progress(f"warning: {w.message}")
+    return results
+
+
+def _solve_certified(norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress, first_res):
+    """Certify one norm's solve ``first_res`` (with ``synth.solver``), retrying with the other
+    SDP solver (trap 25)."""
     first = spec.synth.solver
     tried: list[str] = []
     for solver in (first, *[s for s in SOLVERS if s != first]):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            res = synthesize(norm, A_bar, vertices, W_v, w_scale, solver=solver)
-        for w in caught:
-            progress(f"warning: {w.message}")
+        if solver == first:
+            res = first_res
+        else:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                res = synthesize(norm, A_bar, vertices, W_v, w_scale, solver=solver)
+            for w in caught:
+                progress(f"warning: {w.message}")
         if not np.all(np.isfinite(res.K)):
             tried.append(f"{solver}: {res.status}")
             continue
@@ -305,8 +331,9 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
         "coordinates": str(fl.attrs.get("coordinates", "full")),
         "sector_min": beta,
     }
+    progress(f"{' and '.join(NORMS)}: solving the LMIs over {len(vertices)} vertices, at once")
+    first_res = _first_solves(spec, A_bar, vertices, W_v, w_scale, progress)
     for norm in NORMS:
-        progress(f"{norm}: solving the LMIs over {len(vertices)} vertices")
 
         def certify_fn(res: SynthesisResult, norm=norm):
             return certify(
@@ -326,7 +353,7 @@ def run(spec: GaitSpec, upstream: dict[str, Artifact], progress: Callable[[str],
             )
 
         res, cert, status = _solve_certified(
-            norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress
+            norm, spec, A_bar, vertices, W_v, w_scale, certify_fn, progress, first_res[norm]
         )
         for msg in cert.warnings:
             progress(f"warning ({norm}): {msg}")

@@ -113,7 +113,11 @@ def _rotation(m: int) -> np.ndarray:
     return Q * np.sign(np.diag(R))[None, :]
 
 
-def _solve_lmis(norm, A_s, B_s, E_s, C_s, D_s, idx, eps, solver, solver_options):
+#: The warning cvxpy gives beside a status it returns anyway (the status is reported instead).
+INACCURATE_WARNING = "Solution may be inaccurate"
+
+
+def _solve_lmis(norm, A_s, B_s, E_s, C_s, D_s, idx, eps, solver, solver_options, quiet):
     """Minimise mu over the vertices ``idx``; returns status, X, L, mu, {i: (P, W)}, iters."""
     nH, m, nu = B_s.shape
     q = C_s.shape[1] + D_s.shape[0]
@@ -142,8 +146,11 @@ def _solve_lmis(norm, A_s, B_s, E_s, C_s, D_s, idx, eps, solver, solver_options)
             cons.append(sym(M) >> eps * np.eye(2 * m + q))
     prob = cp.Problem(cp.Minimize(mu), cons)
     try:
-        with warnings.catch_warnings():  # the status is returned; no need to warn as well
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        if quiet:
+            with warnings.catch_warnings():  # the status is returned; no need to warn as well
+                warnings.filterwarnings("ignore", message=INACCURATE_WARNING)
+                prob.solve(solver=solver, **(solver_options or {}))
+        else:  # the caller filters it (catch_warnings is not thread-safe)
             prob.solve(solver=solver, **(solver_options or {}))
         status = str(prob.status)
     except cp.SolverError as exc:
@@ -209,6 +216,7 @@ def synthesize(
     eps: float = EPS_DEFAULT,
     active_set: bool = True,
     solver_options: dict | None = None,
+    quiet_solver: bool = True,
 ) -> SynthesisResult:
     """Minimise mu subject to the LMIs of Theorem 3 over all vertices; return ``K = L X^-1``.
 
@@ -242,6 +250,10 @@ def synthesize(
         ``False`` solves the LMIs of all vertices at once (slow for many vertices).
     solver_options : dict, optional
         Passed to ``cvxpy.Problem.solve``.
+    quiet_solver : bool
+        Silence cvxpy's :data:`INACCURATE_WARNING` here (the status says it); ``False`` leaves
+        that to the caller, which must then filter it itself: ``warnings.catch_warnings`` is
+        not thread-safe, and the synth stage solves the two norms in two threads.
 
     Returns
     -------
@@ -291,7 +303,7 @@ def synthesize(
     while True:
         rounds += 1
         status, Xv, Lv, mu_s, sol, it = _solve_lmis(
-            norm, A_s, B_s, E_s, C_s, D_s, active, eps, solver, solver_options
+            norm, A_s, B_s, E_s, C_s, D_s, active, eps, solver, solver_options, quiet_solver
         )
         iters.append(it)
         if Xv is None:
