@@ -83,16 +83,15 @@ def step_jacobians(
     """
     D_u, u0 = input_jacobian(loop, k, qp, z, value=True)
     stance = np.flatnonzero(loop.stance_mask(k))  # swing rows of D_u and columns of B are 0
-    # one batched plant step: rows perturb z (n), the stance forces, then w (3)
     n, ns = z.size, stance.size
-    rows = np.arange(n + ns + NW)
-    Zc = np.repeat(z.astype(complex)[None, :], rows.size, axis=0)
-    Uc = np.repeat(u0.astype(complex)[None, :], rows.size, axis=0)
-    Wc = np.zeros((rows.size, NW), dtype=complex)
-    Zc[rows[:n], np.arange(n)] += 1j * CS_STEP
-    Uc[rows[n : n + ns], stance] += 1j * CS_STEP
-    Wc[rows[n + ns :], np.arange(NW)] += 1j * CS_STEP
-    dF = (np.imag(loop.advance(k, Zc, Uc, Wc)) / CS_STEP).T  # (n, n + ns + 3)
+
+    def plant(P: np.ndarray) -> np.ndarray:  # P (B, n + ns + 3): z, stance forces, w
+        U = np.repeat(u0.astype(P.dtype)[None, :], P.shape[0], axis=0)
+        U[:, stance] += P[:, n : n + ns]
+        return loop.advance(k, P[:, :n], U, P[:, n + ns :])
+
+    p0 = np.concatenate([z, np.zeros(ns + NW)])
+    dF = complex_step_jacobian(plant, p0, batched=True)  # (n, n + ns + 3), one plant step
     F_z, E = dF[:, :n], dF[:, n + ns :]
     B = np.zeros((n, NU))
     B[:, stance] = dF[:, n : n + ns]

@@ -162,17 +162,13 @@ def srb_step_compiled(
     p = params
     x, f_sum = np.asarray(x, dtype), np.asarray(f_sum, dtype)
     f_contact, pf_sum = np.asarray(f_contact, dtype), np.asarray(pf_sum, dtype)
-    h = dt_s / substeps
-
-    def one(i):
-        return srb_rk4(
-            p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, x[i], f_sum[i], f_contact[i],
-            pf_sum[i], h, substeps,
-        )  # fmt: skip
-
+    m, g, J, Jinv, h = p.mass_kg, p.gravity_mps2, p.inertia, p.inertia_inv, dt_s / substeps
     if x.ndim == 1:
-        return one(Ellipsis)
-    return np.stack([one(i) for i in range(x.shape[0])])
+        return srb_rk4(m, g, J, Jinv, x, f_sum, f_contact, pf_sum, h, substeps)
+    return np.stack([
+        srb_rk4(m, g, J, Jinv, x[i], f_sum[i], f_contact[i], pf_sum[i], h, substeps)
+        for i in range(x.shape[0])
+    ])  # fmt: skip
 
 
 @kernel
