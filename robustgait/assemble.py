@@ -95,6 +95,7 @@ def mpc_settings(spec: GaitSpec) -> MPCSettings:
         f_max_N=m.f_max_N,
         qp_solver=m.qp_solver,
         reanchored=m.position_reference == "reanchored",
+        friction_faces=m.friction_faces,
     )
 
 
@@ -263,6 +264,7 @@ def wbc_params(spec: GaitSpec) -> WBCParams:
         kp=w.kp,
         kd=w.kd,
         mu=spec.mpc.friction_mu,
+        friction_faces=spec.mpc.friction_faces,
         f_max_N=spec.mpc.f_max_N,
         base_output="com",
     )

@@ -189,8 +189,10 @@ def validate(
             help="normal, h2, hinf, damper, h2_periodic (the least-norm correction), h2_foothold "
             "(it, with a touchdown offset as a second input), h2_velocity (it, as a change of "
             "the tracked velocity), observer (the normal MPC predicting with an estimated "
-            "force), h2_observer (it, with a force term designed on that loop), rmpc2, rmpc3 "
-            "(after train-rmpc), a comma-separated list, or all (the first four)",
+            "force), h2_observer (it, with a force term designed on that loop), lean (the "
+            "normal MPC whose landing feet lean against an estimated force), h2_observer_lean "
+            "(h2_observer with that lean), rmpc2, rmpc3 (after train-rmpc), a comma-separated "
+            "list, or all (the first four)",
         ),
     ] = "all",
     sweep: Annotated[

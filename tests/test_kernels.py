@@ -27,6 +27,7 @@ from robustgait.control.mpc import ConvexMPC
 from robustgait.control.robust_law import RobustLaw
 from robustgait.control.wbc import backends, kernels
 from robustgait.model import rotations, schedule, srb
+from robustgait.model.friction import FrictionCone
 from robustgait.model.srb import SRBParams
 from robustgait.sim import base_plan, contacts, measure
 from robustgait.sim.a1 import load_model
@@ -76,12 +77,21 @@ def _interior(rng):
 
 
 def _qp_outputs(rng):
-    n = 12
-    U, lam = rng.uniform(-50, 200, n), rng.standard_normal(n + 8) * (rng.random(n + 8) < 0.3)
-    legs0 = np.array([1, 2], dtype=np.int64)
-    act_b, act_r, u0 = np.zeros(n, bool), np.zeros(8, bool), np.zeros(12)
-    m, first = mpc_kernels.qp_outputs(U, lam, 1e-9, legs0, 0.4, 250.0, act_b, act_r, u0)
-    return (act_b, act_r, u0, m, first), qp_outputs_numpy(U, lam, 1e-9, legs0, 0.4, 250.0)
+    """The paper's pyramid and the octagon, four feet (the rows of the first two decide
+    ``first``)."""
+    n, got, ref = 12, [], []
+    for faces in (4, 8):
+        cone = FrictionCone(0.7, faces)
+        p = faces * n // 3
+        U, lam = rng.uniform(-50, 200, n), rng.standard_normal(n + p) * (rng.random(n + p) < 0.1)
+        legs0 = np.array([1, 2], dtype=np.int64)
+        act_b, act_r, u0 = np.zeros(n, bool), np.zeros(p, bool), np.zeros(12)
+        m, first = mpc_kernels.qp_outputs(
+            U, lam, 1e-9, legs0, cone.normals, cone.c, 250.0, act_b, act_r, u0
+        )
+        got += [act_b, act_r, u0, m, first]
+        ref += qp_outputs_numpy(U, lam, 1e-9, legs0, cone, 250.0)
+    return tuple(got), tuple(ref)
 
 
 def _zyx(rng):

@@ -26,12 +26,11 @@ def test_backends_agree_on_orbit_states(spec, loop, orbit, backend):
 
 
 def test_swing_legs_carry_no_force_and_cone_holds(orbit, loop):
-    c = loop.mpc.mu_c
     for k, s in enumerate(orbit.solutions):
         f = s.u0.reshape(4, 3)
         assert np.all(f[~loop.sched.contact(k)] == 0.0)
         st = f[loop.sched.contact(k)]
-        assert np.all(np.abs(st[:, 0:2]) <= c * st[:, 2:3] + 1e-9)
+        assert np.all(loop.mpc.cone.slacks(st) >= -1e-9)
         assert np.all((st[:, 2] >= 0) & (st[:, 2] <= loop.mpc.f_max))
 
 

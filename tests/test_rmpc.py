@@ -65,7 +65,7 @@ def test_every_vertex_plan_meets_its_constraints_and_shares_u0(orbit) -> None:
         Uj = rmpc.vertex_inputs(sol.U)
         for U in Uj:
             f = U.reshape(-1, 3)
-            slack = mpc.mu_c * f[:, 2:3] - np.abs(f[:, 0:2])
+            slack = mpc.cone.slacks(f)
             assert slack.min() >= -1e-8, "friction cone violated on a vertex"
             assert f[:, 2].min() >= -1e-8 and f[:, 2].max() <= mpc.f_max + 1e-8
         # the common first input: u_0 is one variable, the same on every vertex

@@ -71,9 +71,8 @@ def test_applied_forces_stay_in_the_cone_and_bounds(orbit, loop, feedback):
     sc = spec.scenario("push_moderate").model_copy(update={"duration_s": 6.0})
     log = run_srb_trial(spec, sc, law, orbit.Z[0], loop=loop)
     f = log.data["u"].reshape(-1, 4, 3)
-    c = loop.mpc.mu_c
     assert np.all(f[~log.data["contact"]] == 0.0)
-    assert np.all(np.abs(f[..., 0:2]) <= c * f[..., 2:3] + CONE_TOL_N)
+    assert np.all(loop.mpc.cone.slacks(f) >= -CONE_TOL_N)
     assert np.all((f[..., 2] >= -CONE_TOL_N) & (f[..., 2] <= loop.mpc.f_max + CONE_TOL_N))
     assert log.attrs["constraint_active_samples"] > 0  # the test exercised the constraints
 

@@ -3,7 +3,8 @@
 The decision variables are the stance forces over the horizon, ``U = col(u_0..u_{N-1})``,
 each ``u_i`` holding (f_front, f_rear) of the two stance legs of sample k+i (swing forces
 are zero by construction). The predicted states are eliminated,
-``X = S_x x_0 + S_u U + S_d``, which gives a dense QP with 6N variables, 4 friction-cone rows
+``X = S_x x_0 + S_u U + S_d``, which gives a dense QP with 6N variables, one friction-cone row
+per face of the polygon cone (:mod:`~robustgait.model.friction`; 4 for the paper's pyramid)
 per leg and sample, and simple bounds 0 <= f_z <= f_max.
 
 Foot vectors ``r_j = p_j - r`` are taken from the current COM (B_op from the current foot
@@ -33,6 +34,7 @@ import numpy as np
 from robustgait.control import mpc_kernels
 from robustgait.control.qp import ACTIVE_TOL, Backend, QPResult, QPSolver
 from robustgait.errors import UserError
+from robustgait.model.friction import PAPER_FACES, FrictionCone
 from robustgait.model.invariance import reanchor
 from robustgait.model.rotations import rotation_z
 from robustgait.model.schedule import TrotSchedule, raibert_foothold, reference_horizon
@@ -82,11 +84,11 @@ class MPCSolution:
     U: np.ndarray  # (6N,) stance forces over the horizon
     qp: QPResult
     margin_N: float  # smallest slack of every QP inequality (N)
-    first_active: bool = False  # an inequality of u_0 (8 cone rows, 6 bounds) is active
+    first_active: bool = False  # an inequality of u_0 (its 2 feet's cone rows, 6 bounds) is active
 
     @classmethod
-    def of(cls, u0: np.ndarray, qp: QPResult, margin_N: float) -> MPCSolution:
-        first = bool(qp.active_rows[:8].any() or qp.active_bounds[:6].any())
+    def of(cls, u0: np.ndarray, qp: QPResult, margin_N: float, faces: int) -> MPCSolution:
+        first = bool(qp.active_rows[: 2 * faces].any() or qp.active_bounds[:N_PER_STEP].any())
         return cls(u0=u0, U=qp.x, qp=qp, margin_N=margin_N, first_active=first)
 
 
@@ -98,10 +100,11 @@ class MPCSettings:
     Q_diag: tuple[float, ...]  # diag(Q_r, Q_rdot, Q_alpha, Q_omega), 12 entries
     P_scale: float  # terminal weight P = P_scale Q
     R_diag: tuple[float, ...]  # diag(R), 12 entries, 1/N^2
-    friction_mu: float  # of the linearized cone |f_x|, |f_y| <= mu/sqrt(2) f_z
+    friction_mu: float  # the planning cone's mu (:mod:`~robustgait.model.friction`)
     f_max_N: float  # 0 <= f_z <= f_max_N
     qp_solver: Backend = "daqp"
     reanchored: bool = False  # x, y reference re-anchored to the COM at every sample
+    friction_faces: int = PAPER_FACES  # the polygon inscribed in that cone; 4: the pyramid
 
 
 class ConvexMPC:
@@ -117,7 +120,7 @@ class ConvexMPC:
         self.params, self.sched = params, sched
         self.N = m.horizon
         self.dt = sched.dt_s
-        self.mu_c = m.friction_mu / np.sqrt(2.0)
+        self.cone = FrictionCone(m.friction_mu, m.friction_faces)
         self.f_max = m.f_max_N
         self.solver = QPSolver(backend or m.qp_solver)
         self.reanchored = m.reanchored
@@ -139,20 +142,11 @@ class ConvexMPC:
             Sd[i * NX : (i + 1) * NX] = acc
         self.Sx, self.Sd = Sx, Sd
         # constant constraint data
-        n = N_PER_STEP * N
-        G = np.zeros((4 * 2 * N, n))
-        for leg in range(2 * N):
-            c = 3 * leg
-            rows = 4 * leg
-            G[rows + 0, [c, c + 2]] = [1.0, -self.mu_c]
-            G[rows + 1, [c, c + 2]] = [-1.0, -self.mu_c]
-            G[rows + 2, [c + 1, c + 2]] = [1.0, -self.mu_c]
-            G[rows + 3, [c + 1, c + 2]] = [-1.0, -self.mu_c]
-        self.G = G
-        self.h = np.zeros(G.shape[0])
-        lim = np.tile([self.mu_c * self.f_max, self.mu_c * self.f_max, self.f_max], 2 * N)
-        self.ub = lim
-        self.lb = np.tile([-self.mu_c * self.f_max, -self.mu_c * self.f_max, 0.0], 2 * N)
+        self.G = self.cone.block(2 * N)
+        self.h = np.zeros(self.G.shape[0])
+        cap = self.cone.c * self.f_max  # the polygon's extent on x and y (redundant bounds)
+        self.ub = np.tile([cap, cap, self.f_max], 2 * N)
+        self.lb = np.tile([-cap, -cap, 0.0], 2 * N)
         self.x_des = reference_horizon(params, sched, N).reshape(-1)
         self.f_des_z = params.mass_kg * params.gravity_mps2 / 2.0
         self._legs = [
@@ -227,6 +221,7 @@ class ConvexMPC:
         self._k_zero_v = np.zeros(12)
         self._k_L = np.zeros((n, n))  # Cholesky factor of the interior solve
         self._k_zero_lam = np.zeros(n + self.G.shape[0])
+        self._k_normals = np.ascontiguousarray(self.cone.normals)
         if self.fast:
             import daqp
 
@@ -383,7 +378,9 @@ class ConvexMPC:
         res = self.solver.solve(data.H, g, self.lb, self.ub, self.G, self.h)
         if not res.ok:
             raise _qp_failed(k, res.status)
-        return MPCSolution.of(self.first_input(data, res.x), res, self.margin(res.x))
+        return MPCSolution.of(
+            self.first_input(data, res.x), res, self.margin(res.x), self.cone.faces
+        )
 
     def _solve_fast(
         self,
@@ -426,19 +423,20 @@ class ConvexMPC:
         n, p = H.shape[0], self.G.shape[0]
         act_b, act_r, u0 = np.empty(n, dtype=bool), np.empty(p, dtype=bool), np.empty(12)
         margin, first = mpc_kernels.qp_outputs(
-            U, lam, ACTIVE_TOL, self._k_legs0[km], self.mu_c, self.f_max, act_b, act_r, u0
-        )
+            U, lam, ACTIVE_TOL, self._k_legs0[km], self._k_normals, self.cone.c, self.f_max,
+            act_b, act_r, u0,
+        )  # fmt: skip
         qp = QPResult(U, "optimal", act_b, act_r, solve_s)
         return MPCSolution(u0=u0, U=U, qp=qp, margin_N=float(margin), first_active=bool(first))
 
     def project(self, u: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Project forces (12,) onto the friction pyramid and bounds; swing legs get zero.
+        """Project forces (12,) onto the friction cone's polygon and bounds (f_z clipped first,
+        then the nearest f_xy of the polygon at that f_z); swing legs get zero.
         Returns the projected forces and whether anything changed."""
         f = u.reshape(4, 3).copy()
         f[~contact] = 0.0
         fz = np.clip(f[:, 2], 0.0, self.f_max)
-        lim = self.mu_c * fz
-        fxy = np.clip(f[:, 0:2], -lim[:, None], lim[:, None])
+        fxy = self.cone.project_xy(f[:, 0:2], fz)
         out = np.concatenate([fxy, fz[:, None]], axis=1).reshape(-1)
         return out, bool(np.any(np.abs(out - u * np.repeat(contact, 3)) > 1e-12))
 
@@ -452,12 +450,7 @@ class ConvexMPC:
         """Smallest slack (N) of every QP inequality at U (Assumption 2 needs it > 0)."""
         f = U.reshape(-1, 3)
         slacks = np.concatenate(
-            [
-                self.mu_c * f[:, 2] - np.abs(f[:, 0]),
-                self.mu_c * f[:, 2] - np.abs(f[:, 1]),
-                f[:, 2],
-                self.f_max - f[:, 2],
-            ]
+            [self.cone.slacks(f).ravel(), f[:, 2], self.f_max - f[:, 2]]
         )
         return float(slacks.min())
 

@@ -160,11 +160,12 @@ def interior_solution(H, g, G, h, lb, ub, L, U):  # fmt: skip
 
 
 @kernel
-def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
+def qp_outputs(U, lam, tol, legs0, normals, c, f_max, act_b, act_r, u0):  # fmt: skip
     """After a daqp solve: active bounds and rows (|multiplier| > tol, bounds first in
     ``lam``), the first input u0 (12,) in its legs' slots, and the smallest slack of every
-    QP inequality (``ConvexMPC.margin``) and whether an inequality of u_0 (its 8 cone rows or
-    6 bounds) is active, which are returned."""
+    QP inequality (``ConvexMPC.margin``: ``c f_z - n_i . f_xy`` for each face normal n_i of
+    ``normals`` (faces, 2), f_z, f_max - f_z) and whether an inequality of u_0 (its two feet's
+    cone rows or 6 bounds) is active, which are returned."""
     n = act_b.shape[0]
     for i in range(n):
         act_b[i] = abs(lam[i]) > tol
@@ -173,14 +174,17 @@ def qp_outputs(U, lam, tol, legs0, mu_c, f_max, act_b, act_r, u0):  # fmt: skip
     for i in range(u0.shape[0]):
         u0[i] = 0.0
     for s in range(2):
-        for c in range(3):
-            u0[3 * legs0[s] + c] = U[3 * s + c]
+        for a in range(3):
+            u0[3 * legs0[s] + a] = U[3 * s + a]
     m = np.inf
+    faces = normals.shape[0]
     for j in range(n // 3):
         fx, fy, fz = U[3 * j], U[3 * j + 1], U[3 * j + 2]
-        m = min(m, mu_c * fz - abs(fx), mu_c * fz - abs(fy), fz, f_max - fz)
-    first = False  # an inequality of u_0 (its 8 cone rows or 6 bounds) is active
-    for i in range(8):
+        m = min(m, fz, f_max - fz)
+        for i in range(faces):
+            m = min(m, c * fz - (normals[i, 0] * fx + normals[i, 1] * fy))
+    first = False  # an inequality of u_0 (its two feet's cone rows or 6 bounds) is active
+    for i in range(2 * faces):
         first = first or act_r[i]
     for i in range(6):
         first = first or act_b[i]
@@ -199,8 +203,9 @@ def warm_up() -> None:
         np.zeros((n, 12)), np.zeros((3 * N, 12)), np.zeros(3 * N), np.zeros((1, 6), dtype=np.int64),
         H, g,
     )  # fmt: skip
-    qp_outputs(np.zeros(n), np.zeros(n + 8), 1e-9, np.zeros(2, dtype=np.int64), 0.4, 250.0,
-               np.zeros(n, dtype=bool), np.zeros(8, dtype=bool), np.zeros(12))  # fmt: skip
+    qp_outputs(np.zeros(n), np.zeros(n + 8), 1e-9, np.zeros(2, dtype=np.int64),
+               np.zeros((4, 2)), 0.4, 250.0, np.zeros(n, dtype=bool), np.zeros(8, dtype=bool),
+               np.zeros(12))  # fmt: skip
     interior_solution(np.eye(n), np.zeros(n), np.zeros((8, n)), np.zeros(8), -np.ones(n),
                       np.ones(n), np.zeros((n, n)), np.zeros(n))  # fmt: skip
     raibert_xy(np.zeros(2), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, np.zeros(2))

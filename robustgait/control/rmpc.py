@@ -74,15 +74,8 @@ class RobustMPC:
         self.S_dist = S
         self._qS_dist = mpc.q_bar[:, None] * S  # diag(q̄) S_dist
         legs = self.n // 3
-        mu = mpc.mu_c
-        G = np.zeros((4 * legs, self.n))
-        for leg in range(legs):
-            c, r = 3 * leg, 4 * leg
-            G[r + 0, [c, c + 2]] = [1.0, -mu]
-            G[r + 1, [c, c + 2]] = [-1.0, -mu]
-            G[r + 2, [c + 1, c + 2]] = [1.0, -mu]
-            G[r + 3, [c + 1, c + 2]] = [-1.0, -mu]
-        self.G, self.h = G, np.zeros(G.shape[0])
+        self.G = mpc.cone.block(legs)
+        self.h = np.zeros(self.G.shape[0])
         self.lb = np.tile(mpc.lb[:3], legs)
         self.ub = np.tile(mpc.ub[:3], legs)
         self._bupper = np.concatenate([self.ub, self.h])
@@ -167,7 +160,7 @@ class RobustMPC:
         legs = self.mpc._legs[k % self.sched.M][0]
         u0 = np.zeros(12)
         u0[(3 * legs[:, None] + np.arange(3)).ravel()] = Z[:N_PER_STEP]
-        first = bool(act_r[:8].any() or act_b[:6].any())
+        first = bool(act_r[: 2 * self.mpc.cone.faces].any() or act_b[:N_PER_STEP].any())
         return MPCSolution(u0=u0, U=Z, qp=qp, margin_N=self.mpc.margin(Z), first_active=first)
 
     def _feasible(self, Z: np.ndarray) -> bool:

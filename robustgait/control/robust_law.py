@@ -101,6 +101,11 @@ class RobustLaw:
     observer_max_N: float = 60.0
     observer_feedforward: float = 0.0  # the share c of the estimate also cancelled on u_0
     observer_innovation_N: float | None = None  # each innovation component clipped (N)
+    observer_predicts: bool = True  # the MPC predicts with the estimate (False: lean only)
+    #: The lean (:meth:`lean_offset`): each landing foot moved downwind by ``lean_m_per_N``
+    #: per newton of the observer's estimate, each component clipped to ``lean_max_m``.
+    lean_m_per_N: float | None = None
+    lean_max_m: float = 0.15
 
     def __post_init__(self) -> None:
         warm_up()  # compiled (or loaded from numba's cache) before any timed step uses it
@@ -135,6 +140,12 @@ class RobustLaw:
         dv = self.K_ref @ self.floquet(k, z)
         return dv if self.ref_max_mps is None else np.clip(dv, -self.ref_max_mps, self.ref_max_mps)
 
+    @property
+    def moves_footholds(self) -> bool:
+        """Whether the law moves footholds: a foothold channel (:meth:`touchdown_offset`) or a
+        lean (:meth:`lean_offset`)."""
+        return self.foothold is not None or self.lean_m_per_N is not None
+
     def touchdown_offset(self, k: int, z: np.ndarray) -> np.ndarray:
         """(2, 2): the (x, y) offset added to Raibert's footholds of the pair that lands at
         the next touchdown (front leg first), ``foothold_k S (z - z*_k)`` with each component
@@ -146,6 +157,23 @@ class RobustLaw:
         if self.foothold_max_m is not None:
             dp = np.clip(dp, -self.foothold_max_m, self.foothold_max_m)
         return dp.reshape(2, 2)
+
+    def lean_offset(self, w_hat: np.ndarray | None) -> np.ndarray:
+        """(2, 2): both landing feet moved by ``lean_m_per_N`` times the observer's estimated
+        horizontal force, each component clipped to ``lean_max_m``, added to
+        :meth:`touchdown_offset` where that is applied; zeros without a lean. With the gain
+        h / (m g) this is the static balance of a sustained force F at the COM height h: the
+        ground's reaction -F acts h below the COM, and the weight's moment cancels it when the
+        support lies h F / (m g) downwind of the COM (``docs/design.md``, Trap 43)."""
+        if self.lean_m_per_N is None or w_hat is None:
+            return np.zeros((2, 2))
+        dp = np.clip(self.lean_m_per_N * w_hat[0:2], -self.lean_max_m, self.lean_max_m)
+        return np.tile(dp, (2, 1))
+
+    def mpc_disturbance(self, w_hat: np.ndarray | None) -> np.ndarray | None:
+        """The force the MPC's prediction holds: the observer's estimate, or None when the
+        law has no observer or uses its estimate only to lean."""
+        return w_hat if self.observer_predicts else None
 
     def observer(self, mass_kg: float) -> DisturbanceObserver | None:
         """A fresh disturbance observer for one trial, or None without one."""

@@ -24,6 +24,8 @@ class Failure(_Frozen):
 class Validate(_Frozen):
     """How the robust law of eq. (22) is applied in closed loop."""
 
+    LATER_FIELDS = ("lean_share", "lean_max_m", "lean_filter_s")
+
     feedback: Literal["qp_offset", "project"] = Field(
         "qp_offset",
         description="qp_offset: K Lambda^-1 dx enters the MPC QP as a linear cost offset on the "
@@ -85,6 +87,28 @@ class Validate(_Frozen):
         le=1,
         description="observer: the share of the estimated force also cancelled on the MPC's "
         "first input (as a cost offset, like v); 0: the estimate enters the prediction only",
+    )
+    lean_share: float = Field(
+        1.0,
+        gt=0,
+        description="lean, h2_observer_lean: the landing feet move downwind by lean_share * "
+        "h / (m g) per newton of the observer's estimated horizontal force (robot.com_height_m, "
+        "robot.mass_kg): 1 is the static balance of a sustained force, the support h F / (m g) "
+        "downwind of the COM",
+    )
+    lean_max_m: float = Field(
+        0.15,
+        gt=0,
+        description="lean, h2_observer_lean: each component of the lean's offset is clipped to "
+        "this (m), half the 0.30 m of horizontal reach a 0.40 m leg has at the 0.27 m hip height",
+    )
+    lean_filter_s: float | None = Field(
+        None,
+        gt=0,
+        description="lean: the time constant of its observer's filter (s), L = dt / lean_filter_s; "
+        "none: one stance (M/2 samples), the time one foothold carries the robot. Its estimate "
+        "is clipped where the offset is (lean_max_m), and it moves only the footholds, not the "
+        "MPC's prediction. h2_observer_lean leans on h2_observer's own observer",
     )
     rmpc_vertices: Literal["network", "orbit_mean"] = Field(
         "network",

@@ -84,8 +84,13 @@ class Gait(_Frozen):
         return v
 
 
+PAPER_FRICTION_FACES = 4  # the paper's pyramid (robustgait.model.friction.PAPER_FACES)
+
+
 class MPC(_Frozen):
     """Convex QP MPC of eq. (5) on the Euler linearization (26)."""
+
+    LATER_FIELDS = ("friction_faces",)
 
     horizon: int = Field(7, ge=1, description="N, prediction horizon (samples)")
     Q_diag: Vec12 = Field(
@@ -94,7 +99,15 @@ class MPC(_Frozen):
     )
     P_scale: float = Field(10.0, gt=0, description="terminal weight P = P_scale * Q")
     R_diag: Vec12 = Field(default=[1.0] * 12, description="input weight diag(R) (1/N^2)")
-    friction_mu: float = Field(0.6, gt=0, description="friction coefficient of the linearized cone")
+    friction_mu: float = Field(0.6, gt=0, description="friction coefficient of the planning cone")
+    friction_faces: int = Field(
+        PAPER_FRICTION_FACES,
+        ge=PAPER_FRICTION_FACES,
+        description="faces of the polygon inscribed in the planning cone, in the MPC and the "
+        "WBC alike (a multiple of 4; robustgait.model.friction): 4 is the paper's pyramid "
+        "|f_x|, |f_y| <= mu/sqrt(2) f_z, which keeps 71 % of the cone on each axis; 8 keeps "
+        "92 % in every direction",
+    )
     f_max_N: float = Field(250.0, gt=0, description="upper bound on each normal force (N)")
     qp_solver: Literal["daqp", "piqp", "clarabel"] = Field("daqp", description="QP backend")
     position_reference: Literal["absolute", "reanchored", "touchdown"] = Field(
@@ -112,6 +125,15 @@ class MPC(_Frozen):
     def _positive(cls, v: list[float]) -> list[float]:
         if min(v) <= 0:
             raise ValueError("all entries must be positive")
+        return v
+
+    @field_validator("friction_faces")
+    @classmethod
+    def _faces(cls, v: int) -> int:
+        if v % 4:
+            raise ValueError(
+                f"{v} is not a multiple of 4 (4: the paper's pyramid; 8 keeps 92 % of the cone)"
+            )
         return v
 
 

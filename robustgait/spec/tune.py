@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
+from pydantic import Field, model_validator
 
 from robustgait.spec.base import Vec3, _Frozen
 
@@ -18,6 +18,8 @@ class Tune(_Frozen):
     unchanged (the paper's specs). With ``search = true`` the spec's values are the start of
     the search, and the chosen design replaces them in every later stage.
     """
+
+    LATER_FIELDS = ("fixed",)
 
     search: bool = Field(False, description="search the design (true) or keep the spec's")
     references: list[Literal["absolute", "reanchored"]] = Field(
@@ -97,16 +99,6 @@ class Tune(_Frozen):
         45.0, gt=0, description="rms normal force deviation allowed per stance leg (N)"
     )
     objective: Literal["h2"] = Field("h2", description="the norm minimized")
-
-    @model_serializer(mode="wrap")
-    def _omit_empty_fixed(self, handler: SerializerFunctionWrapHandler) -> dict:
-        """An empty ``fixed`` (the default) is left out of the dump, so that the hash of every
-        spec that holds nothing (the paper's) is the one it had before the field existed, and
-        its artifacts and campaign records stay valid."""
-        data = handler(self)
-        if not self.fixed:
-            data.pop("fixed", None)
-        return data
 
     @model_validator(mode="after")
     def _bounds(self) -> Tune:

@@ -20,6 +20,13 @@ predicting with the disturbance observer's estimate (at the L and c of ``synth.o
 stored with the gain) plus v = K Lambda_inv_k dz of least periodic H2 norm on that loop
 (``synth.h5/periodic_observer_bound``, ``analysis/observer_channel.py``).
 
+``lean`` is the normal MPC whose landing feet lean against a sustained force: a disturbance
+observer (filtered over one stance by default, ``validate.lean_filter_s``) estimates the
+horizontal force, and both landing feet move downwind by ``validate.lean_share`` h / (m g) per
+newton of it (the static balance, ``RobustLaw.lean_offset``), each component clipped to
+``validate.lean_max_m``; the MPC's prediction is the normal one. ``h2_observer_lean`` is
+``h2_observer`` with the same lean on its own observer's estimate.
+
 ``damper`` is the obvious alternative a synthesis must beat: a horizontal force
 ``-d (rdot - rdot*_k)`` on the COM (``validate.damper_Ns_per_m``), split equally over the
 stance legs and limited in size like the robust terms (``validate.v_max_N``). It is written
@@ -49,9 +56,14 @@ VELOCITY = "h2_velocity"
 OBSERVER = "observer"
 #: A force term of least periodic H2 norm on the observer's loop (``periodic_observer_bound``).
 OBSERVER_FORCE = "h2_observer"
+#: The normal MPC whose landing feet lean against an observer's estimated force
+#: (``validate.lean_*``).
+LEAN = "lean"
+#: ``h2_observer`` whose landing feet also lean against its observer's estimate.
+OBSERVER_LEAN = "h2_observer_lean"
 CONTROLLERS = (
     "normal", "h2", "hinf", "damper", PERIODIC, FOOTHOLD, VELOCITY, OBSERVER, OBSERVER_FORCE,
-    *RMPC_CONTROLLERS,
+    LEAN, OBSERVER_LEAN, *RMPC_CONTROLLERS,
 )  # fmt: skip
 #: ``--controller all``: the controllers built by the synthesis pipeline (the RL-based ones
 #: need ``robustgait train-rmpc`` first and are named explicitly).
@@ -65,6 +77,7 @@ SYNTH_GAINS = {
     FOOTHOLD: "periodic_foothold",
     VELOCITY: "periodic_velocity",
     OBSERVER_FORCE: "periodic_observer_bound",
+    OBSERVER_LEAN: "periodic_observer_bound",
 }
 #: Stance legs that share the damper's force (a trot has two on the ground at every sample).
 STANCE_LEGS = 2
@@ -102,6 +115,9 @@ def laws_from_artifacts(
             va = spec.validation
             fields = observer_fields(va.observer_gain, va.observer_feedforward, spec)
             laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, **fields)
+            continue
+        if c == LEAN:
+            laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, **lean_fields(spec))
             continue
         if c in RMPC_CONTROLLERS:
             net = network_of_artifact(arts[c])
@@ -147,6 +163,25 @@ def observer_fields(gain, feedforward, spec: GaitSpec) -> dict:
             "observer_innovation_N": spec.validation.observer_innovation_N}  # fmt: skip
 
 
+def lean_gain(spec: GaitSpec) -> float:
+    """The lean's offset per newton (m/N): ``validate.lean_share`` times h / (m g), the static
+    balance of a sustained horizontal force at the COM height (``RobustLaw.lean_offset``)."""
+    r = spec.robot
+    return spec.validation.lean_share * r.com_height_m / (r.mass_kg * r.gravity_mps2)
+
+
+def lean_fields(spec: GaitSpec) -> dict:
+    """The RobustLaw fields of ``lean``: an observer of time constant ``validate.lean_filter_s``
+    (default one stance) whose estimate, clipped where the offset is, moves only the landing
+    feet (the MPC's prediction is the normal one)."""
+    va, g = spec.validation, spec.gait
+    filter_s = va.lean_filter_s or g.period_samples // 2 * g.dt_s
+    gain = lean_gain(spec)
+    return {"observer_gain": min(1.0, g.dt_s / filter_s),
+            "observer_max_N": va.lean_max_m / gain, "observer_predicts": False,
+            "lean_m_per_N": gain, "lean_max_m": va.lean_max_m}  # fmt: skip
+
+
 def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
     """The RobustLaw fields of a controller's channel beyond the force term: the foothold's
     predictor (``h2_foothold``), the observer the gain was designed with (``h2_observer``),
@@ -154,8 +189,11 @@ def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> d
     others."""
     if c == FOOTHOLD:
         return {"foothold": gains["predictor"], "foothold_max_m": spec.validation.foothold_max_m}
-    if c == OBSERVER_FORCE:
-        return observer_fields(gains["observer_gain"], gains["observer_feedforward"], spec)
+    if c in (OBSERVER_FORCE, OBSERVER_LEAN):
+        fields = observer_fields(gains["observer_gain"], gains["observer_feedforward"], spec)
+        if c == OBSERVER_LEAN:
+            fields |= {"lean_m_per_N": lean_gain(spec), "lean_max_m": spec.validation.lean_max_m}
+        return fields
     if c == VELOCITY:
         K = gains["K"]
         return {"K": np.zeros((12, K.shape[1])), "K_ref": K,

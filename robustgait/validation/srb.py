@@ -96,11 +96,14 @@ def run_srb_trial(
             v = v + law.observer_force(k, w_hat)
         try:
             if mode == "qp_offset":
-                sol = loop.mpc.solve(k, x, st, v_offset=v, ref_offset=dv, disturbance=w_hat)
+                sol = loop.mpc.solve(
+                    k, x, st, v_offset=v, ref_offset=dv, disturbance=law.mpc_disturbance(w_hat)
+                )
                 u = sol.u0
-                active[i] = bool(sol.qp.active_rows[:8].any() or sol.qp.active_bounds[:6].any())
+                active[i] = sol.first_active
             else:
-                sol = loop.mpc.solve(k, x, st, ref_offset=dv, disturbance=w_hat)
+                w_mpc = law.mpc_disturbance(w_hat)
+                sol = loop.mpc.solve(k, x, st, ref_offset=dv, disturbance=w_mpc)
                 u, changed = loop.mpc.project(sol.u0 + v, loop.sched.contact(k))
                 active[i] = changed and np.abs(u - sol.u0 - v).max() > ACTIVE_TOL_N
         except MPCError as exc:
@@ -110,8 +113,8 @@ def run_srb_trial(
         if observer is not None:
             observer.applied(u)
         dp = None
-        if law.foothold is not None and loop.sched.is_touchdown(k + 1):
-            dp = law.touchdown_offset(k, z)
+        if law.moves_footholds and loop.sched.is_touchdown(k + 1):
+            dp = law.touchdown_offset(k, z) + law.lean_offset(w_hat)
         Z[i + 1] = loop.advance(k, z, u, w, dp)
         reason = check_failure(loop, spec, (i + 1) % M, Z[i + 1])
         if reason:

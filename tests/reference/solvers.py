@@ -5,17 +5,22 @@ from __future__ import annotations
 import numpy as np
 
 
-def qp_outputs_numpy(U, lam, tol, legs0, mu_c, f_max):  # noqa: ANN001, ANN201
-    """Active bounds and rows, u0 (12,), the smallest QP slack and whether u_0 is active."""
+def qp_outputs_numpy(U, lam, tol, legs0, cone, f_max):  # noqa: ANN001, ANN201
+    """Active bounds and rows, u0 (12,), the smallest QP slack and whether u_0 is active
+    (its two feet's ``cone.faces`` rows each); the pyramid's slack as |f_x|, |f_y| <= c f_z."""
     n = U.shape[0]
     act_b, act_r = np.abs(lam[:n]) > tol, np.abs(lam[n:]) > tol
     u0 = np.zeros(12)
     for s in range(2):
         u0[3 * legs0[s] : 3 * legs0[s] + 3] = U[3 * s : 3 * s + 3]
-    f = U.reshape(-1, 3)
-    slack = np.stack([mu_c * f[:, 2] - np.abs(f[:, 0]), mu_c * f[:, 2] - np.abs(f[:, 1]),
-                      f[:, 2], f_max - f[:, 2]])  # fmt: skip
-    return act_b, act_r, u0, slack.min(), bool(act_r[:8].any() or act_b[:6].any())
+    f, c = U.reshape(-1, 3), cone.c
+    if cone.faces == 4:
+        faces = [c * f[:, 2] - np.abs(f[:, 0]), c * f[:, 2] - np.abs(f[:, 1])]
+    else:
+        faces = [c * f[:, 2] - (nx * f[:, 0] + ny * f[:, 1]) for nx, ny in cone.normals]
+    slack = np.stack([*faces, f[:, 2], f_max - f[:, 2]])
+    first = bool(act_r[: 2 * cone.faces].any() or act_b[:6].any())
+    return act_b, act_r, u0, slack.min(), first
 
 
 def equality_qp_numpy(Hd, g, A_eq, b_eq):  # noqa: ANN001, ANN201

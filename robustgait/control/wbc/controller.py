@@ -14,8 +14,9 @@ subject to
   :math:`\\ddot h = \\ddot h_{des} - K_P \\tilde h - K_D \\dot{\\tilde h} + \\delta`
   with :math:`\\tilde h = h - h_{des}`;
 * no slip at the stance feet: :math:`J_c \\ddot q + \\dot J_c \\dot q = 0`;
-* :math:`|\\tau_i| \\le \\tau_{max}`, the linearized friction cone
-  :math:`|f_x|, |f_y| \\le \\mu/\\sqrt 2\\, f_z`, :math:`0 \\le f_z \\le f_{max}`;
+* :math:`|\\tau_i| \\le \\tau_{max}`, the MPC's polygon friction cone
+  (:mod:`robustgait.model.friction`; the paper's :math:`|f_x|, |f_y| \\le \\mu/\\sqrt 2\\, f_z`
+  with 4 faces), :math:`0 \\le f_z \\le f_{max}`;
 
 where the accelerations are affine in (τ, f) through eq. (31) solved for q̈,
 :math:`\\ddot q = D^{-1}(S^\\top \\tau + J_c^\\top f - F)`, with D, F from MuJoCo (``qM`` factor,
@@ -212,15 +213,11 @@ class WholeBodyController:
         fz = N_JOINTS + 3 * np.arange(n_c) + 2
         x_lo[fz] = 0.0
         x_hi[fz] = p.f_max_N
-        A = np.zeros((n_eq + 4 * n_c, n))
+        cone = p.cone
+        A = np.zeros((n_eq + cone.faces * n_c, n))
         A[:n_h, N_JOINTS + n_f :] = -np.eye(n_h)  # output rows: ... - δ = b
-        # Linearized friction cone, 4 rows per stance foot: ±f_x − c f_z <= 0, ±f_y − c f_z <= 0.
-        c = p.mu / math.sqrt(2.0)
-        for k in range(n_c):
-            col = N_JOINTS + 3 * k
-            for r, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
-                A[n_eq + 4 * k + r, col + axis] = sign
-                A[n_eq + 4 * k + r, col + 2] = -c
+        # The MPC's polygon cone, one row per face and stance foot: n_i . f_xy - c f_z <= 0.
+        A[n_eq:, N_JOINTS : N_JOINTS + n_f] = cone.block(n_c)
         pat = _Pattern(
             stance=st,
             swing=sw,

@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 
 from robustgait.errors import UserError
+from robustgait.model.friction import PAPER_FACES, FrictionCone
 
 __all__ = ["N_JOINTS", "N_LEGS", "WBCConfigError", "WBCOutput", "WBCParams", "WBCStatus",
            "WBCTargets"]  # fmt: skip
@@ -45,8 +46,10 @@ class WBCParams:
         γ₁ (torques, 1/(N m)²), γ₂ (force tracking, 1/N²), γ₃ (output defect, s⁴/m²).
     kp, kd : float
         K_P (1/s²) and K_D (1/s) of the output dynamics, the same for every output.
-    mu : float
-        Friction coefficient of the linearized cone |f_x|, |f_y| <= mu / sqrt(2) f_z.
+    mu, friction_faces : float, int
+        The MPC's friction cone: the polygon of ``friction_faces`` faces inscribed in the cone
+        of ``mu`` (:class:`~robustgait.model.friction.FrictionCone`; 4: the paper's
+        |f_x|, |f_y| <= mu / sqrt(2) f_z).
     f_max_N : float
         Upper bound of each stance foot's normal force.
     tau_max_Nm : float
@@ -68,6 +71,11 @@ class WBCParams:
     tau_max_Nm: float = 33.5
     base_output: Literal["com", "trunk"] = "com"
     fallback: Literal["previous", "gravity"] = "previous"
+    friction_faces: int = PAPER_FACES
+
+    @property
+    def cone(self) -> FrictionCone:
+        return FrictionCone(self.mu, self.friction_faces)
 
     def __post_init__(self) -> None:
         for name in ("gamma_tau", "gamma_f", "gamma_delta", "mu", "f_max_N", "tau_max_Nm"):

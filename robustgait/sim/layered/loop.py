@@ -240,7 +240,7 @@ class LayeredLoop:
         tq = time.perf_counter()
         sol = self.mpc.solve(
             k, x, stance_xy, v_offset=v if self.feedback == "qp_offset" else None,
-            ref_offset=dv, disturbance=w_hat,
+            ref_offset=dv, disturbance=self.law.mpc_disturbance(w_hat),
         )  # fmt: skip
         qp_s = time.perf_counter() - tq
         if self.feedback == "qp_offset":
@@ -263,8 +263,10 @@ class LayeredLoop:
         r_abs = np.array([r0, r1, x2])  # x[0:3] with r_ref added back
         p_z = self.config.ground_height_m + meas.foot_radius_m - self.config.touchdown_depth_m
         replan_touchdowns(self.swing, self.params, sched, t_s, (r0, r1), (v0, v1), psi, p_z)
-        if self.law.foothold is not None and self.swing:  # the foothold channel, ramped as v
+        if self.law.moves_footholds and self.swing:
+            # the foothold channel ramped as v; the lean's estimate is ramped already
             dp = self.law.touchdown_offset(k, z[: self.law.n]) * weight
+            dp = dp + self.law.lean_offset(w_hat)
             offset_touchdowns(self.swing, sched.stance_legs(k + sched.half), dp)
         self.base_plan = self._base_plan(k, t_s, x, r_abs, f_des, feet, contact)
         self._plan_inputs = (k, t_s, x, r_abs, feet)
