@@ -72,7 +72,8 @@ class Validate(_Frozen):
         60.0,
         gt=0,
         description="observer: each component of the estimated horizontal force is clipped to "
-        "this (N), about what the MPC's cones let two stance legs push (0.7/sqrt 2 of m g)",
+        "this (N), about what the paper's pyramid lets two stance legs push (0.7/sqrt 2 of m g; "
+        "the octagon allows 0.65 m g, 79 N)",
     )
     observer_innovation_N: float | None = Field(
         None,
