@@ -51,6 +51,11 @@ def test_the_lean_law_of_the_spec(spec, orbit) -> None:
     assert law.observer_max_N * law.lean_m_per_N == pytest.approx(spec.validation.lean_max_m)
     assert law.mpc_disturbance(np.ones(3)) is None and not law.observer_predicts
     assert law.lean_m_per_N == f["lean_m_per_N"] and np.all(law.K == 0)
+    # lean_max_y_m = 0: the feet lean only along x
+    along_x = dataclasses.replace(law, **lean_fields(spec.model_copy(update={
+        "validate_": spec.validation.model_copy(update={"lean_max_y_m": 0.0})})))  # fmt: skip
+    dp = along_x.lean_offset(np.array([30.0, 30.0, 0.0]))
+    assert np.all(dp[:, 1] == 0.0) and np.all(dp[:, 0] > 0.0)
 
 
 def test_the_template_leans_downwind_under_a_sustained_force(spec, loop, orbit) -> None:

@@ -105,7 +105,7 @@ class RobustLaw:
     #: The lean (:meth:`lean_offset`): each landing foot moved downwind by ``lean_m_per_N``
     #: per newton of the observer's estimate, each component clipped to ``lean_max_m``.
     lean_m_per_N: float | None = None
-    lean_max_m: float = 0.15
+    lean_max_m: float | tuple[float, float] = 0.15  # or (x, y)
 
     def __post_init__(self) -> None:
         warm_up()  # compiled (or loaded from numba's cache) before any timed step uses it
@@ -160,14 +160,15 @@ class RobustLaw:
 
     def lean_offset(self, w_hat: np.ndarray | None) -> np.ndarray:
         """(2, 2): both landing feet moved by ``lean_m_per_N`` times the observer's estimated
-        horizontal force, each component clipped to ``lean_max_m``, added to
+        horizontal force, each component clipped to ``lean_max_m`` (one, or (x, y)), added to
         :meth:`touchdown_offset` where that is applied; zeros without a lean. With the gain
         h / (m g) this is the static balance of a sustained force F at the COM height h: the
         ground's reaction -F acts h below the COM, and the weight's moment cancels it when the
         support lies h F / (m g) downwind of the COM (``docs/design.md``, Trap 43)."""
         if self.lean_m_per_N is None or w_hat is None:
             return np.zeros((2, 2))
-        dp = np.clip(self.lean_m_per_N * w_hat[0:2], -self.lean_max_m, self.lean_max_m)
+        lim = np.asarray(self.lean_max_m, dtype=float)
+        dp = np.clip(self.lean_m_per_N * w_hat[0:2], -lim, lim)
         return np.tile(dp, (2, 1))
 
     def mpc_disturbance(self, w_hat: np.ndarray | None) -> np.ndarray | None:

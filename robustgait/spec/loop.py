@@ -24,7 +24,7 @@ class Failure(_Frozen):
 class Validate(_Frozen):
     """How the robust law of eq. (22) is applied in closed loop."""
 
-    LATER_FIELDS = ("lean_share", "lean_max_m", "lean_filter_s")
+    LATER_FIELDS = ("lean_share", "lean_max_m", "lean_max_y_m", "lean_filter_s")
 
     feedback: Literal["qp_offset", "project"] = Field(
         "qp_offset",
@@ -102,6 +102,12 @@ class Validate(_Frozen):
         gt=0,
         description="lean, h2_observer_lean: each component of the lean's offset is clipped to "
         "this (m), half the 0.30 m of horizontal reach a 0.40 m leg has at the 0.27 m hip height",
+    )
+    lean_max_y_m: float | None = Field(
+        None,
+        ge=0,
+        description="lean, h2_observer_lean: the clip of the lean's lateral component (m); "
+        "none: lean_max_m; 0: the feet lean only along x",
     )
     lean_filter_s: float | None = Field(
         None,

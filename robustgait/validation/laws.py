@@ -179,7 +179,13 @@ def lean_fields(spec: GaitSpec) -> dict:
     gain = lean_gain(spec)
     return {"observer_gain": min(1.0, g.dt_s / filter_s),
             "observer_max_N": va.lean_max_m / gain, "observer_predicts": False,
-            "lean_m_per_N": gain, "lean_max_m": va.lean_max_m}  # fmt: skip
+            "lean_m_per_N": gain, "lean_max_m": lean_limits(spec)}  # fmt: skip
+
+
+def lean_limits(spec: GaitSpec) -> tuple[float, float]:
+    """The lean's clip (x, y) in m: ``validate.lean_max_m``, laterally ``lean_max_y_m``."""
+    va = spec.validation
+    return va.lean_max_m, va.lean_max_m if va.lean_max_y_m is None else va.lean_max_y_m
 
 
 def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
@@ -192,7 +198,7 @@ def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> d
     if c in (OBSERVER_FORCE, OBSERVER_LEAN):
         fields = observer_fields(gains["observer_gain"], gains["observer_feedforward"], spec)
         if c == OBSERVER_LEAN:
-            fields |= {"lean_m_per_N": lean_gain(spec), "lean_max_m": spec.validation.lean_max_m}
+            fields |= {"lean_m_per_N": lean_gain(spec), "lean_max_m": lean_limits(spec)}
         return fields
     if c == VELOCITY:
         K = gains["K"]
