@@ -50,8 +50,8 @@ class Tune(_Frozen):
     friction_margin: float = Field(
         0.1,
         ge=0,
-        description="the MPC plans with plant_friction_mu - friction_margin (its pyramid is "
-        "inscribed in that cone); the margin covers the whole-body controller's force-tracking "
+        description="the MPC plans with plant_friction_mu - friction_margin (its polygon of "
+        "mpc.friction_faces faces is inscribed in that cone); the margin covers the whole-body controller's force-tracking "
         "error. The norm cannot see the cone (its constraints are inactive on the orbit), so "
         "the coefficient is set by this rule and only checked through the orbit's margin",
     )
