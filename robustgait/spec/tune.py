@@ -51,9 +51,10 @@ class Tune(_Frozen):
         0.1,
         ge=0,
         description="the MPC plans with plant_friction_mu - friction_margin (its polygon of "
-        "mpc.friction_faces faces is inscribed in that cone); the margin covers the whole-body controller's force-tracking "
-        "error. The norm cannot see the cone (its constraints are inactive on the orbit), so "
-        "the coefficient is set by this rule and only checked through the orbit's margin",
+        "mpc.friction_faces faces is inscribed in that cone); the margin covers the "
+        "whole-body controller's force-tracking error. The norm cannot see the cone (its "
+        "constraints are inactive on the orbit), so the coefficient is set by this rule and "
+        "only checked through the orbit's margin",
     )
     speed_tolerance: float = Field(
         0.01, gt=0, lt=1, description="a design must trot within this fraction of the command"
