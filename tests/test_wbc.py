@@ -360,3 +360,28 @@ def test_swing_curve_bad_input() -> None:
         swing_curve(P0, P1, APEX_M, 0.5, 0.0)
     with pytest.raises(ValueError, match="apex_height_m"):
         swing_curve(P0, P1, -0.01, 0.5, SWING_S)
+
+
+@pytest.mark.parametrize("faces", [4, 8])
+def test_the_wbc_plans_with_the_mpcs_polygon(model: mujoco.MjModel, faces: int) -> None:
+    """Asked for a sideways force of 0.6 f_z on every foot (beyond the pyramid's 0.495 at
+    mu 0.7, inside the octagon's 0.647), the WBC's forces stay in its polygon: the pyramid
+    cuts them to its face, the octagon passes them (Trap 42), both for both backends."""
+    data = _home(model)
+    params = WBCParams(mu=0.7, friction_faces=faces, gamma_f=1e6)  # the shipped tracking
+    cone = params.cone
+    for backend in ("daqp", "piqp"):
+        wbc = WholeBodyController(model, params, backend=backend)
+        targets = wbc.hold_targets(data)
+        f_des = targets.f_des.copy()
+        f_des[:, 0] = 0.6 * f_des[:, 2]  # front feet forward, rear feet back: no net force
+        f_des[2:, 0] *= -1.0  # and no net moment
+        mujoco.mj_step1(model, data)
+        out = wbc.step(data, replace(targets, f_des=f_des))
+        assert out.status == WBCStatus.SOLVED
+        assert cone.slacks(out.f).min() >= -CONE_TOL_N
+        ratio = np.abs(out.f[:, 0]) / out.f[:, 2]
+        if faces == 4:
+            assert ratio.max() <= cone.c + 1e-6 and ratio.max() > cone.c - 1e-3  # on the face
+        else:
+            assert ratio.min() > 0.55  # beyond the pyramid's 0.495
