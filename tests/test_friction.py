@@ -19,7 +19,7 @@ from robustgait.spec import load_spec
 from robustgait.spec.load import canonical_json
 from tests.conftest import PAPER_SPEC, ROOT, TUNED_SPEC
 
-SHIPPED_AXIS_SHARE = 0.9  # the shipped planner keeps at least this share of its cone per axis
+OCTAGON_AXIS_SHARE = 0.9  # the octagon keeps at least this share of its cone per axis
 
 
 def _vertices(cone: FrictionCone) -> np.ndarray:
@@ -97,19 +97,21 @@ def test_projection_is_the_nearest_point_of_the_polygon(faces) -> None:
     assert 0 < inside < fxy.shape[0]  # both cases were exercised
 
 
-def test_the_shipped_planner_keeps_the_grip_on_each_axis() -> None:
-    """Trap 42: the shipped gait's MPC and WBC plan with the same polygon, which keeps at least
-    90 % of the planning cone on each axis (the paper's pyramid keeps 70.7 %, a cap of 60.5 N
-    on the A1's total force per axis at mu 0.7); the paper's specs keep the pyramid."""
-    spec = load_spec(TUNED_SPEC)
-    loop = template_loop(spec)
-    cone = loop.mpc.cone
-    assert cone.c / cone.mu >= SHIPPED_AXIS_SHARE
+def test_the_octagon_keeps_the_grip_the_pyramid_throws_away() -> None:
+    """Trap 42: the paper's pyramid keeps 70.7 % of the planning cone on each axis (a cap of
+    60.5 N on the A1's total force per axis at mu 0.7); ``mpc.friction_faces = 8`` keeps at
+    least 90 % in the MPC and the WBC alike. The shipped gaits and the paper's specs keep the
+    pyramid (the octagon is worse on 6.25 cm blocks), and their dump leaves the field out."""
+    weight = 12.453 * 9.81
+    assert FrictionCone(0.7, 4).axis_cap_N(weight) == pytest.approx(60.47, abs=0.01)
+    spec = load_spec(TUNED_SPEC, ["mpc.friction_faces=8"])
+    cone = template_loop(spec).mpc.cone
+    assert cone.c / cone.mu >= OCTAGON_AXIS_SHARE
     assert wbc_params(spec).cone == cone
-    for paper in sorted((ROOT / "gaits" / "paper").glob("*.toml")):
-        s = load_spec(paper)
+    for path in [TUNED_SPEC, *sorted((ROOT / "gaits" / "paper").glob("*.toml"))]:
+        s = load_spec(path)
         assert s.mpc.friction_faces == 4
-        assert "friction_faces" not in canonical_json(s)  # the paper's hashes are kept
+        assert "friction_faces" not in canonical_json(s)  # the hashes from before are kept
 
 
 @pytest.fixture(scope="module")

@@ -45,9 +45,6 @@ def test_shipped_gaits_load_and_share_the_robot(name, speed, folder, prefix):
 def test_a_tuned_gait_differs_from_its_paper_spec_only_in_name_tune_and_comments(name):
     tuned = load_spec(ROOT / "gaits" / f"{name}.toml").model_dump()
     paper = load_spec(ROOT / "gaits" / "paper" / f"{name}.toml").model_dump()
-    # the shipped gaits plan with the octagon (docs/design.md Trap 42); the paper's specs
-    # keep the pyramid, which their dump leaves out
-    assert tuned["mpc"].pop("friction_faces") == 8 and "friction_faces" not in paper["mpc"]
     diff = {k for k in tuned if tuned[k] != paper[k]}
     assert diff <= {"name", "tune", "wbc"}, diff  # the search starts from the paper's design
 
