@@ -11,7 +11,12 @@ import pytest
 
 from robustgait.control.robust_law import RobustLaw
 from robustgait.spec import Scenario
-from robustgait.validation.laws import LEAN, laws_from_artifacts, lean_fields, lean_gain
+from robustgait.validation.laws import (
+    LEAN,
+    laws_from_artifacts,
+    lean_controller_fields,
+    lean_gain,
+)
 from robustgait.validation.srb import run_srb_trial
 
 
@@ -45,14 +50,14 @@ def test_the_lean_law_of_the_spec(spec, orbit) -> None:
     enter the MPC's prediction."""
     contact = np.ones((spec.gait.period_samples, 4), bool)
     law = laws_from_artifacts(spec, {"gait": {"z_aug": orbit.Z, "contact": contact}}, (LEAN,))[LEAN]
-    f = lean_fields(spec)
+    f = lean_controller_fields(spec)
     stance_s = spec.gait.period_samples // 2 * spec.gait.dt_s
     assert law.observer_gain == pytest.approx(spec.gait.dt_s / stance_s)
     assert law.observer_max_N * law.lean_m_per_N == pytest.approx(spec.validation.lean_max_m)
     assert law.mpc_disturbance(np.ones(3)) is None and not law.observer_predicts
     assert law.lean_m_per_N == f["lean_m_per_N"] and np.all(law.K == 0)
     # lean_max_y_m = 0: the feet lean only along x
-    along_x = dataclasses.replace(law, **lean_fields(spec.model_copy(update={
+    along_x = dataclasses.replace(law, **lean_controller_fields(spec.model_copy(update={
         "validate_": spec.validation.model_copy(update={"lean_max_y_m": 0.0})})))  # fmt: skip
     dp = along_x.lean_offset(np.array([30.0, 30.0, 0.0]))
     assert np.all(dp[:, 1] == 0.0) and np.all(dp[:, 0] > 0.0)
@@ -63,7 +68,7 @@ def test_the_template_leans_downwind_under_a_sustained_force(spec, loop, orbit) 
     of where the normal MPC's stand, by about the gain times the filtered force; without a
     force the lean changes nothing but rounding."""
     normal = _normal(loop, orbit)
-    lean = dataclasses.replace(normal, name=LEAN, **lean_fields(spec))
+    lean = dataclasses.replace(normal, name=LEAN, **lean_controller_fields(spec))
     calm = Scenario(kind="none", duration_s=1.0)
     a, b = (run_srb_trial(spec, calm, law, orbit.Z[0]) for law in (normal, lean))
     # (the residual on the orbit is rounding, about 1e-13 N, so the offset is about 1e-16 m)

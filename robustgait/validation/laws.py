@@ -117,7 +117,8 @@ def laws_from_artifacts(
             laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, **fields)
             continue
         if c == LEAN:
-            laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, **lean_fields(spec))
+            fields = lean_controller_fields(spec)
+            laws[c] = dataclasses.replace(RobustLaw.zero(Z, contact), name=c, **fields)
             continue
         if c in RMPC_CONTROLLERS:
             net = network_of_artifact(arts[c])
@@ -171,21 +172,22 @@ def lean_gain(spec: GaitSpec) -> float:
 
 
 def lean_fields(spec: GaitSpec) -> dict:
-    """The RobustLaw fields of ``lean``: an observer of time constant ``validate.lean_filter_s``
-    (default one stance) whose estimate, clipped where the offset is, moves only the landing
-    feet (the MPC's prediction is the normal one)."""
+    """The RobustLaw fields of the lean alone: its gain (:func:`lean_gain`) and its clip (x, y),
+    ``validate.lean_max_m`` and laterally ``lean_max_y_m``."""
+    va = spec.validation
+    y_max = va.lean_max_m if va.lean_max_y_m is None else va.lean_max_y_m
+    return {"lean_m_per_N": lean_gain(spec), "lean_max_m": (va.lean_max_m, y_max)}
+
+
+def lean_controller_fields(spec: GaitSpec) -> dict:
+    """The RobustLaw fields of ``lean``: the lean (:func:`lean_fields`) on an observer of time
+    constant ``validate.lean_filter_s`` (default one stance) whose estimate, clipped where the
+    offset is, moves only the landing feet (the MPC's prediction is the normal one)."""
     va, g = spec.validation, spec.gait
     filter_s = va.lean_filter_s or g.period_samples // 2 * g.dt_s
-    gain = lean_gain(spec)
     return {"observer_gain": min(1.0, g.dt_s / filter_s),
-            "observer_max_N": va.lean_max_m / gain, "observer_predicts": False,
-            "lean_m_per_N": gain, "lean_max_m": lean_limits(spec)}  # fmt: skip
-
-
-def lean_limits(spec: GaitSpec) -> tuple[float, float]:
-    """The lean's clip (x, y) in m: ``validate.lean_max_m``, laterally ``lean_max_y_m``."""
-    va = spec.validation
-    return va.lean_max_m, va.lean_max_m if va.lean_max_y_m is None else va.lean_max_y_m
+            "observer_max_N": va.lean_max_m / lean_gain(spec), "observer_predicts": False,
+            **lean_fields(spec)}  # fmt: skip
 
 
 def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> dict:
@@ -198,7 +200,7 @@ def channel_fields(c: str, gains: Mapping[str, np.ndarray], spec: GaitSpec) -> d
     if c in (OBSERVER_FORCE, OBSERVER_LEAN):
         fields = observer_fields(gains["observer_gain"], gains["observer_feedforward"], spec)
         if c == OBSERVER_LEAN:
-            fields |= {"lean_m_per_N": lean_gain(spec), "lean_max_m": lean_limits(spec)}
+            fields |= lean_fields(spec)
         return fields
     if c == VELOCITY:
         K = gains["K"]

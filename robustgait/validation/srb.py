@@ -94,15 +94,13 @@ def run_srb_trial(
         w_hat = None if observer is None else observer.update(i * dt, x)
         if w_hat is not None and law.observer_feedforward:
             v = v + law.observer_force(k, w_hat)
+        w_mpc = law.mpc_disturbance(w_hat)
         try:
             if mode == "qp_offset":
-                sol = loop.mpc.solve(
-                    k, x, st, v_offset=v, ref_offset=dv, disturbance=law.mpc_disturbance(w_hat)
-                )
+                sol = loop.mpc.solve(k, x, st, v_offset=v, ref_offset=dv, disturbance=w_mpc)
                 u = sol.u0
                 active[i] = sol.first_active
             else:
-                w_mpc = law.mpc_disturbance(w_hat)
                 sol = loop.mpc.solve(k, x, st, ref_offset=dv, disturbance=w_mpc)
                 u, changed = loop.mpc.project(sol.u0 + v, loop.sched.contact(k))
                 active[i] = changed and np.abs(u - sol.u0 - v).max() > ACTIVE_TOL_N
