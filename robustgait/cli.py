@@ -15,15 +15,14 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
+
+from robustgait.cli_common import _fail, _message, _user_errors, err, out
 
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     help="H2- and H-infinity-optimal robust MPC gains for periodic quadruped gaits.",
 )
-err = Console(stderr=True, highlight=False, markup=False)
-out = Console(highlight=False, markup=False)
 
 
 def _version(value: bool) -> None:
@@ -55,28 +54,6 @@ QPOpt = Annotated[
     str | None, typer.Option("--qp-solver", help="QP backend: daqp (default), piqp, clarabel")
 ]
 SpecArg = Annotated[Path, typer.Argument(help="gait spec (TOML), e.g. gaits/trot_0p5.toml")]
-
-
-def _user_errors() -> tuple[type[BaseException], ...]:
-    from pydantic import ValidationError
-
-    from robustgait.errors import UserError
-
-    return (UserError, ValidationError)
-
-
-def _message(exc: BaseException) -> str:
-    """One line: a UserError's message, or the first problem of a pydantic ValidationError."""
-    errors = getattr(exc, "errors", None)
-    if callable(errors) and errors():
-        e = errors()[0]
-        return f"{'.'.join(str(p) for p in e['loc']) or 'input'}: {e['msg']}"
-    return str(exc)
-
-
-def _fail(msg: str) -> None:
-    err.print(f"error: {msg}", soft_wrap=True)
-    raise typer.Exit(2)
 
 
 def _load(spec_path: Path, sets: list[str] | None, extra: list[str]):
@@ -465,25 +442,10 @@ def _print_group(info: dict, indent: str) -> None:
         _print_group(sub, indent + "  ")
 
 
-model_app = typer.Typer(no_args_is_help=True, help="Another A1 MJCF for --model.")
+from robustgait.cli_robot import model_app, robot_app  # noqa: E402
+
 app.add_typer(model_app, name="model")
-
-
-@model_app.command("convert")
-def model_convert(
-    src: Annotated[Path, typer.Argument(help="an A1 MJCF with our body and joint names")],
-    dst: Annotated[Path, typer.Argument(help="where the converted MJCF goes")],
-):
-    """Torque motors for servos, named feet, a floor: write a copy --model accepts."""
-    from robustgait.sim.a1.convert import convert_mjcf
-
-    try:
-        changes = convert_mjcf(src, dst)
-    except _user_errors() as exc:
-        _fail(_message(exc))
-    for line in changes or ["nothing to change"]:
-        out.print(f"  {line}", soft_wrap=True)
-    out.print(f"wrote {dst}; it passes the name, actuator and floor checks")
+app.add_typer(robot_app, name="robot")
 
 
 def main() -> None:  # pragma: no cover

@@ -151,7 +151,12 @@ def run_pipeline(
     spec_arg: str = "SPEC",
     progress: Callable[[str], None] = lambda _m: None,
 ) -> list[tuple[str, str, float]]:
-    """Every stage that is missing or stale (all with ``force``), in order."""
+    """Every stage that is missing or stale (all with ``force``), in order. A spec of another
+    robot (``[model]``) is first checked against its MJCF (one line, nothing written)."""
+    if not spec.model.builtin:
+        from robustgait.validation.robot import spec_robot
+
+        spec_robot(spec)
     todo = list(ORDER) if force else stale_stages(spec, out_dir)
     report = []
     for stage in ORDER:
@@ -211,14 +216,20 @@ def load_laws(
     return laws_from_artifacts(rs, arts, controllers), arts
 
 
-def model_provenance(request: ValidateRequest) -> dict[str, str]:
-    """``model_path`` and ``model_sha256`` of an A1 validation: the ``--model`` file and its
-    sha256, or our own model and the sha256 of its generated MJCF (``a1_mjcf()``, the robot
-    without terrain or payload); nothing for the template plant."""
+def model_provenance(spec: GaitSpec, request: ValidateRequest) -> dict[str, str]:
+    """``model_path`` and ``model_sha256`` of an A1 validation: the MJCF file (``--model``, else
+    the spec's ``[model]``) and its sha256, or our own model and the sha256 of its generated
+    MJCF (``a1_mjcf()``, the robot without terrain or payload); nothing for the template
+    plant."""
     if request.plant != "a1":
         return {}
-    if request.model_path:
-        path = Path(request.model_path)
+    from robustgait.validation.robot import robot_source
+
+    source = robot_source(spec, request.model_path)
+    if source is not None:
+        from robustgait.sim.robot.canonical import mjcf_path
+
+        path = mjcf_path(source)
         return {"model_path": str(path.resolve()), "model_sha256": file_sha256(path)}
     from robustgait.sim.a1 import a1_mjcf
 
@@ -239,9 +250,9 @@ class CampaignFiles:
     ) -> None:
         self.spec, self.out_dir, self.request, self.inputs = spec, out_dir, request, inputs
         self.warn = warn  # one line per damaged record or calibration set aside
-        model = request.model_path
-        self.model_sha256 = file_sha256(Path(model)) if model else OWN_MODEL
-        self.model_attrs = model_provenance(request)
+        self.model_attrs = model_provenance(spec, request)
+        own = self.model_attrs.get("model_path", "built-in").startswith("built-in")
+        self.model_sha256 = OWN_MODEL if own else self.model_attrs["model_sha256"]
 
     def path(self, mode: str) -> Path:
         return validate_path(self.out_dir, self.request.plant, self.request.scenario, mode)
@@ -335,10 +346,10 @@ def run_validate(
     """
     spec = resolved_spec(spec, out_dir, spec_arg)
     request.check(spec)  # one line before any work
-    if request.model_path is not None:
-        from robustgait.sim.a1 import load_scene
+    if request.plant == "a1" and (request.model_path is not None or not spec.model.builtin):
+        from robustgait.validation.robot import spec_robot
 
-        load_scene(request.model_path)  # a missing file or name: one line, before any work
+        spec_robot(spec, request.model_path)  # the MJCF's checks and [robot]: one line first
     stages = validate_stage.upstream(request)
     inputs = [upstream_path(spec, out_dir, s) for s in stages]
     upstream = read_upstream(spec, out_dir, stages, spec_arg)

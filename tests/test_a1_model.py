@@ -234,7 +234,11 @@ def test_bad_input_raises_value_error(make, field: str) -> None:
 
 
 # ----------------------------------------------------------------------- SRB spec vs MJCF
-GAIT_SPECS = sorted((Path(__file__).resolve().parents[1] / "gaits").rglob("*.toml"))
+# the A1's specs: the other robots' ([model]) are checked against theirs by robustgait.validation
+GAIT_SPECS = [
+    p for p in sorted((Path(__file__).resolve().parents[1] / "gaits").rglob("*.toml"))
+    if "[model]" not in p.read_text()
+]  # fmt: skip
 RTOL_SPEC_MASS = 1e-3  # the specs write the mass with 5 significant digits
 RTOL_SPEC_INERTIA_DIAG = 0.01  # specs write facts §9's 5-digit values; the pose is the same
 ATOL_SPEC_INERTIA_OFFDIAG = 1e-4  # kg m^2: products of inertia printed to 1e-6 .. 1e-5

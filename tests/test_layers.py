@@ -29,6 +29,8 @@ LAYERS: list[list[str]] = [
     ["robustgait.learning"],
     ["robustgait.stages"],
     ["robustgait.pipeline"],
+    ["robustgait.cli_common"],
+    ["robustgait.cli_robot"],
     ["robustgait.cli"],
     ["robustgait.__main__"],
 ]

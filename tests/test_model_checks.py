@@ -16,8 +16,9 @@ import pytest
 from typer.testing import CliRunner
 
 from robustgait.cli import app
-from robustgait.sim.a1 import ModelCheckError, a1_mjcf, check_scene, load_model, load_scene
+from robustgait.sim.a1 import a1_mjcf, check_scene, load_model, load_scene
 from robustgait.sim.measure import SRBMeasure
+from robustgait.sim.robot.checks import RobotCheckError
 from tests.conftest import PAPER_SPEC
 from tests.reference.contacts import foot_forces_world
 
@@ -54,29 +55,40 @@ def test_our_own_scene_passes_every_check() -> None:
     [
         ('position kp="100"', "position servo (biastype affine"),
         ('velocity kv="2"', "velocity servo"),
-        ('motor gear="2"', "has gear 2"),
-        ('general gainprm="10"', "has gain 10"),
         ('general dyntype="filter" dynprm="0.02"', "activation dynamics (filter)"),
     ],
 )
-def test_an_actuator_other_than_a_torque_motor_is_refused(tmp_path, tag, needle) -> None:
+def test_a_servo_is_refused(tmp_path, tag, needle) -> None:
     path = _write(tmp_path, _servos(a1_mjcf(), tag))
-    with pytest.raises(ModelCheckError) as exc:
+    with pytest.raises(RobotCheckError) as exc:
         load_scene(path)
     msg = str(exc.value)
     assert needle in msg and "FR_hip_joint" in msg and "<motor" in msg and "convert" in msg
 
 
+@pytest.mark.parametrize(
+    "tag",
+    ['motor gear="2" ctrlrange="-16.75 16.75"', 'general gainprm="10" ctrlrange="-3.35 3.35"'],
+)
+def test_a_scaled_torque_motor_becomes_a_unit_motor_with_the_same_limit(tmp_path, tag) -> None:
+    """A motor whose gain or gear is not 1 still is a torque motor: the scene rebuilds it with
+    gain and gear 1 and ctrlrange = its torque limit (33.5 N m either way), so ctrl = tau."""
+    model = load_scene(_write(tmp_path, _servos(a1_mjcf(), tag)))
+    np.testing.assert_array_equal(model.actuator_gear[:, 0], 1.0)
+    np.testing.assert_array_equal(model.actuator_gainprm[:, 0], 1.0)
+    np.testing.assert_allclose(model.actuator_ctrlrange, [[-33.5, 33.5]] * 12, rtol=1e-12)
+
+
 def test_a_scene_without_a_floor_is_refused(tmp_path) -> None:
     xml = a1_mjcf()
     assert FLOOR in xml
-    with pytest.raises(ModelCheckError, match="no ground under FR_foot.*add a floor"):
+    with pytest.raises(RobotCheckError, match="no ground under the FR foot.*add a floor"):
         load_scene(_write(tmp_path, xml.replace(FLOOR, "")))
 
 
 def test_a_floor_the_feet_do_not_collide_with_is_refused(tmp_path) -> None:
     visual_only = FLOOR.replace('conaffinity="1"', 'conaffinity="0"')
-    with pytest.raises(ModelCheckError, match="no ground under"):
+    with pytest.raises(RobotCheckError, match="no ground under"):
         load_scene(_write(tmp_path, a1_mjcf().replace(FLOOR, visual_only)))
 
 
@@ -88,7 +100,7 @@ def test_a_box_floor_counts_as_ground(tmp_path) -> None:
 
 def test_a_floor_beside_the_robot_is_not_under_its_feet(tmp_path) -> None:
     aside = '<geom name="patch" type="plane" size="0.3 0.3 0.05" pos="5 0 0" conaffinity="1"/>'
-    with pytest.raises(ModelCheckError, match="no ground under"):
+    with pytest.raises(RobotCheckError, match="no ground under"):
         load_scene(_write(tmp_path, a1_mjcf().replace(FLOOR, aside)))
 
 
@@ -177,11 +189,12 @@ def test_a_calf_loaded_foot_carries_the_weight(cone: str) -> None:
 # ----------------------------------------------------------------------------- convert
 def _menagerie_like(tmp_path: Path) -> Path:
     """Our MJCF as Menagerie ships an A1: position servos (in another order, with a force
-    range), unnamed foot spheres without sites, no floor."""
+    range), unnamed foot spheres without sites, unnamed bodies, no floor."""
     import re
 
     xml = a1_mjcf().replace(FLOOR, "")
     xml = re.sub(r'<geom name="\w\w_foot" class="foot"', '<geom class="foot"', xml)
+    xml = re.sub(r'<body name="\w\w_(calf|hip)"', "<body", xml)
     xml = re.sub(r'\s*<site name="\w\w_foot"[^>]*/>', "", xml)
     motors = re.findall(r'    <motor name="(\w+)" joint="(\w+)" class="a1"/>\n', xml)
     assert len(motors) == 12
@@ -217,8 +230,8 @@ def test_model_convert_makes_a_model_the_checks_accept(tmp_path) -> None:
 
 
 def test_model_convert_names_what_it_cannot_fix(tmp_path) -> None:
-    src = _write(tmp_path, a1_mjcf().replace('<body name="RL_calf"', '<body name="RL_shank"'))
+    src = _write(tmp_path, a1_mjcf().replace('"RL_calf_joint"', '"RL_knee"'))
     r = CliRunner().invoke(app, ["model", "convert", str(src), str(tmp_path / "out.xml")])
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
-    assert r.exit_code == 2 and len(lines) == 1 and "RL_calf" in lines[0], r.output
+    assert r.exit_code == 2 and len(lines) == 1 and "RL_calf_joint" in lines[0], r.output
     assert not (tmp_path / "out.xml").exists()

@@ -29,6 +29,7 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.control.vertex_policy import OBS_DIM, VertexNetwork
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.a1 import build_scene, check_failure
+from robustgait.validation.robot import robot_source
 
 VELOCITY_BUDGET_MPS = 0.5
 
@@ -71,7 +72,8 @@ class RMPCEnv(gym.Env):
         sc = training_scenario(self.spec, terrain_seed)
         config = layered_config(self.spec)
         force = disturbance(sc, config.law_start_s + config.law_ramp_s)
-        self.loop = layered_loop(self.spec, self.law, build_scene(sc), force, config)
+        scene = build_scene(sc, robot_source(self.spec))  # the robot of the trials
+        self.loop = layered_loop(self.spec, self.law, scene, force, config)
         self.n_steps = int(round(sc.duration_s / self.loop.h))
         self.planner = self.loop.mpc
         obs, failed = self._to_next_sample()

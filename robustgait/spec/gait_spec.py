@@ -6,6 +6,7 @@ from pydantic import Field, model_validator
 
 from robustgait.spec.base import SpecError, _Frozen
 from robustgait.spec.loop import WBC, A1Loop, Failure, Validate
+from robustgait.spec.model import Model
 from robustgait.spec.rmpc import RMPC
 from robustgait.spec.scenario import Scenario
 from robustgait.spec.synthesis import MPC, Floquet, Gait, Linearize, Orbit, Plant, Robot, Synth
@@ -15,7 +16,10 @@ from robustgait.spec.tune import Tune
 class GaitSpec(_Frozen):
     """A whole gait spec: what every stage reads."""
 
+    LATER_FIELDS = ("model",)
+
     name: str = Field(..., pattern=r"^[A-Za-z0-9_.-]+$", description="artifact folder name")
+    model: Model = Model()
     robot: Robot = Robot()
     gait: Gait = Gait()
     mpc: MPC = MPC()
@@ -43,6 +47,11 @@ class GaitSpec(_Frozen):
                 )
             if not self.floquet.vertices:
                 raise ValueError("floquet.vertices must name at least one sample")
+        if not self.model.builtin and "robot" not in self.model_fields_set:
+            raise ValueError(
+                f"[model] names {self.model.file}: its [robot] table is required (the template "
+                "of that robot); write it with `robustgait robot init MODEL SPEC.toml`"
+            )
         if self.mpc.horizon >= M // 2:
             raise ValueError(f"mpc.horizon must be shorter than one step ({M // 2} samples)")
         return self

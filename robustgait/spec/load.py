@@ -90,7 +90,7 @@ STAGE_SECTIONS: dict[str, tuple[str, ...]] = {
     "floquet": (*_GAIT_SECTIONS, "linearize", "floquet"),
     "synth": (*_GAIT_SECTIONS, "tune", "linearize", "floquet", "synth"),
     # the vertex network of the RL-based robust MPC: trained on the A1 loop
-    "rmpc": (*_GAIT_SECTIONS, "tune", "failure", "wbc", "a1", "rmpc"),
+    "rmpc": (*_GAIT_SECTIONS, "model", "tune", "failure", "wbc", "a1", "rmpc"),
 }
 
 

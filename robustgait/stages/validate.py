@@ -41,7 +41,6 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.campaign import (
     CALIBRATION_BAND,
-    OWN_MODEL,
     Calibration,
     Plan,
     calibrate,
@@ -162,7 +161,8 @@ def run(
 
             progress("measuring the A1's own limit cycle under the normal MPC (a1.orbit)")
             gait = upstream["gait"]
-            Zm = measured_orbit(spec, RobustLaw.zero(gait["z_aug"], gait["contact"]))
+            zero = RobustLaw.zero(gait["z_aug"], gait["contact"])
+            Zm = measured_orbit(spec, zero, model_path=request.model_path)
             extra["orbit_measured"] = Zm
             laws = {
                 n: (law if n == "normal" else replace(law, Z_star=Zm[:, : law.n]))
@@ -250,7 +250,7 @@ def _trials(spec, request, sc, laws, z0, extra, io: CampaignIO, progress, on_tri
     paper = float(getattr(sc, fld))
     law_on = spec.a1.law_start_s + spec.a1.law_ramp_s if plant == "a1" else 0.0
     model = request.model_path
-    sha = io.model_sha256 if model else OWN_MODEL
+    sha = io.model_sha256
     executor = io.executor()
     try:
         calibration = None

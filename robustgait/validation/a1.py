@@ -39,10 +39,12 @@ from robustgait.errors import UserError
 from robustgait.model.a1_names import LEGS
 from robustgait.sim.a1 import Payload, load_scene
 from robustgait.sim.layered import LayeredConfig, LayeredLoop
+from robustgait.sim.robot.canonical import RobotSource
 from robustgait.sim.terrain import BlockTerrain
 from robustgait.sim.timing import LoopTimer
 from robustgait.spec import GaitSpec, Scenario
 from robustgait.validation.a1_log import Recorder, assemble_log
+from robustgait.validation.robot import robot_source
 from robustgait.validation.trial import Outcome, TrialLog, tilt_reason
 
 __all__ = ["A1TrialError", "build_scene", "check_failure", "measured_orbit", "run_a1_trial"]
@@ -54,9 +56,12 @@ class A1TrialError(UserError, ValueError):
     """A trial request that cannot run (the message names the argument and the fix)."""
 
 
-def build_scene(scenario: Scenario, model_path: str | Path | None = None) -> mujoco.MjModel:
-    """The MuJoCo scene of a scenario (flat or seeded blocks, optional payload) on our A1 or
-    on the MJCF at ``model_path`` (:func:`robustgait.sim.a1.load_scene`)."""
+def build_scene(
+    scenario: Scenario, model: RobotSource | str | Path | None = None
+) -> mujoco.MjModel:
+    """The MuJoCo scene of a scenario (flat or seeded blocks, optional payload) on our A1
+    (``model`` None) or on another quadruped MJCF (a spec's robot:
+    :func:`robustgait.validation.robot.robot_source`; :func:`robustgait.sim.a1.load_scene`)."""
     sc = scenario
     terrain = (
         BlockTerrain(sc.terrain_length_m, block_height_m=sc.terrain_block_height_m, seed=sc.seed)
@@ -64,7 +69,7 @@ def build_scene(scenario: Scenario, model_path: str | Path | None = None) -> muj
         else None
     )
     payload = Payload(mass_kg=sc.payload_kg) if sc.payload_kg > 0 else None
-    return load_scene(model_path, terrain=terrain, payload=payload)
+    return load_scene(model, terrain=terrain, payload=payload)
 
 
 def check_failure(loop: LayeredLoop, spec: GaitSpec, stance: np.ndarray) -> str:
@@ -155,7 +160,8 @@ def run_a1_trial(
         from robustgait.sim.video import open_viewer
 
         open_viewer_fn = open_viewer
-    model = build_scene(scenario, model_path)
+    source = robot_source(spec, None if model_path is None else str(model_path))
+    model = build_scene(scenario, source)
     if config is None:
         config = layered_config(spec)
     force = disturbance(scenario, config.law_start_s + config.law_ramp_s)
@@ -242,7 +248,9 @@ def _geom_name(model: mujoco.MjModel, g: int) -> str:
     return "ground" if name == "floor" else name
 
 
-def measured_orbit(spec: GaitSpec, normal: RobustLaw, periods: int = 8) -> np.ndarray:
+def measured_orbit(
+    spec: GaitSpec, normal: RobustLaw, periods: int = 8, model_path: str | None = None
+) -> np.ndarray:
     """The A1's own limit cycle under the normal MPC, as x*_k for eq. (22) on the A1.
 
     The full-order robot does not settle on the template orbit (it sits a few cm and about a
@@ -252,7 +260,7 @@ def measured_orbit(spec: GaitSpec, normal: RobustLaw, periods: int = 8) -> np.nd
     Returns (M+1, n) with row M equal to row 0.
     """
     flat = Scenario(kind="none", duration_s=spec.a1.orbit_settle_s)
-    log = run_a1_trial(spec, flat, normal)
+    log = run_a1_trial(spec, flat, normal, model_path=model_path)
     if not log.survived:
         raise A1TrialError(
             f"the normal MPC fell while measuring the A1 limit cycle ({log.attrs['failure_reason']}"

@@ -113,7 +113,8 @@ class WholeBodyController:
         self.mass_kg = float(model.body_subtreemass[self._trunk])
         self.gravity = np.array(model.opt.gravity, dtype=float)
         ctrl_max = np.minimum(-model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1])
-        self.tau_max_Nm = np.minimum(self.params.tau_max_Nm, ctrl_max)
+        cap = self.params.tau_max_Nm
+        self.tau_max_Nm = ctrl_max.copy() if cap is None else np.minimum(cap, ctrl_max)
         self.n_steps = 0
         self.n_failures = 0
         self.n_fast = 0
@@ -165,19 +166,19 @@ class WholeBodyController:
                 f"model must be the free-floating A1 (nv = 18, nu = 12; got nv = {model.nv}, "
                 f"nu = {model.nu}); build it with robustgait.sim.a1.load_model"
             )
-        for i, name in enumerate(JOINT_NAMES):
-            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        joints = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES}
+        for i in range(N_JOINTS):
+            jid = int(model.actuator_trnid[i, 0])
             ok = (
-                jid >= 0
-                and model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT
-                and model.actuator_trnid[i, 0] == jid
+                model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT
+                and jid in joints
                 and model.jnt_dofadr[jid] == 6 + i
                 and model.actuator_gear[i, 0] == 1.0
             )
             if not ok:
                 raise WBCConfigError(
-                    f"actuator {i} must drive {name} (dof {6 + i}) with gear 1; build the model "
-                    "with robustgait.sim.a1.load_model"
+                    f"actuator {i} must drive the joint of dof {6 + i} with gear 1; build the "
+                    "scene with robustgait.sim.a1.load_scene"
                 )
 
     # ------------------------------------------------------------------ setup per stance pattern

@@ -52,8 +52,10 @@ class WBCParams:
         |f_x|, |f_y| <= mu / sqrt(2) f_z).
     f_max_N : float
         Upper bound of each stance foot's normal force.
-    tau_max_Nm : float
-        Torque bound; the smaller of it and the model's actuator control range is used.
+    tau_max_Nm : float or None
+        Torque bound; the smaller of it and the model's actuator control range is used. None
+        (default): the control range alone, which the scene sets to each joint's effective
+        torque limit (:mod:`robustgait.sim.robot.canonical`; 33.5 N m on the A1).
     base_output : {"com", "trunk"}
         Base position output: the whole-robot COM (as the SRB template's r) or the trunk origin.
     fallback : {"previous", "gravity"}
@@ -68,7 +70,7 @@ class WBCParams:
     kd: float = 40.0
     mu: float = 0.6
     f_max_N: float = 250.0
-    tau_max_Nm: float = 33.5
+    tau_max_Nm: float | None = None
     base_output: Literal["com", "trunk"] = "com"
     fallback: Literal["previous", "gravity"] = "previous"
     friction_faces: int = PAPER_FACES
@@ -80,6 +82,8 @@ class WBCParams:
     def __post_init__(self) -> None:
         for name in ("gamma_tau", "gamma_f", "gamma_delta", "mu", "f_max_N", "tau_max_Nm"):
             value = getattr(self, name)
+            if value is None and name == "tau_max_Nm":
+                continue
             if not (math.isfinite(value) and value > 0):
                 raise WBCConfigError(f"{name} must be finite and > 0 (got {value})")
         for name in ("kp", "kd"):

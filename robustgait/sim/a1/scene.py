@@ -8,20 +8,14 @@ from pathlib import Path
 
 import mujoco
 
-from robustgait.model.a1_names import ModelNameError, check_a1_names
+from robustgait.model.a1_names import check_a1_names
 from robustgait.sim.a1.checks import check_floor, check_torque_motors
 from robustgait.sim.a1.mjcf import a1_mjcf
 from robustgait.sim.a1.params import A1Params, Payload
+from robustgait.sim.robot.canonical import RobotSource, canonical_spec, compile_spec
 from robustgait.sim.terrain import BlockTerrain, generate_blocks
 
 __all__ = ["check_scene", "load_model", "load_scene"]
-
-
-def _one_line(exc: BaseException, default: str) -> str:
-    """MuJoCo's multi-line message (an XML error puts the line number on its second line) as
-    one line."""
-    text = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
-    return text or default
 
 
 def check_scene(model: mujoco.MjModel, source: str = "the A1 model") -> None:
@@ -43,28 +37,25 @@ def load_model(
 
 
 def load_scene(
-    model_path: str | Path | None = None,
+    source: RobotSource | str | Path | None = None,
     *,
     terrain: BlockTerrain | None = None,
     payload: Payload | None = None,
 ) -> mujoco.MjModel:
-    """The scene on our own model (``model_path`` None) or on another A1 description.
+    """The scene on our own model (``source`` None) or on any quadruped MJCF.
 
-    Another MJCF gets the same block terrain (world boxes named ``block_NNNN``, colliding with
-    the robot only) and payload (a welded box body ``payload`` on ``trunk``) added with
-    ``mujoco.MjSpec``; it must use the names of :mod:`robustgait.model.a1_names`, checked here
-    so that a missing one is a one-line :class:`ModelNameError`; its actuators must be torque
-    motors and a floor must lie under its feet (:func:`check_scene`).
+    Another MJCF (a :class:`~robustgait.sim.robot.canonical.RobotSource`, or a path taken as
+    it is) is described and given the stack's names by
+    :func:`~robustgait.sim.robot.canonical.canonical_spec`, whose checks refuse what the stack
+    cannot run with one line; it gets the same block terrain (world boxes named ``block_NNNN``,
+    colliding with the robot only) and payload (a welded box body ``payload`` on ``trunk``),
+    added with ``mujoco.MjSpec``.
     """
-    if model_path is None:
+    if source is None:
         return load_model(terrain=terrain, payload=payload)
-    path = Path(model_path)
-    mspec = read_mjcf(path, f"--model {path}")
-    if mspec.body("trunk") is None:
-        raise ModelNameError(
-            f"{path} has no body named 'trunk'; rename it in the MJCF or use a model with the "
-            "A1 names (robustgait.model.a1_names)"
-        )
+    if not isinstance(source, RobotSource):
+        source = RobotSource(str(source))
+    mspec, _, _ = canonical_spec(source)
     if terrain is not None:
         blocks = generate_blocks(terrain)
         for i, (c, h) in enumerate(zip(blocks.centre_m, blocks.half_size_m, strict=True)):
@@ -92,24 +83,6 @@ def load_scene(
             conaffinity=0,
             mass=0.0,
         )
-    try:
-        model = mspec.compile()
-    except ValueError as exc:
-        raise ModelNameError(
-            f"--model {path}: does not compile ({_one_line(exc, 'compile error')})"
-        ) from None
-    check_scene(model, str(path))
+    model = compile_spec(mspec, source.label)
+    check_scene(model, source.label)
     return model
-
-
-def read_mjcf(path: Path, label: str) -> mujoco.MjSpec:
-    """The MjSpec of an MJCF file; :class:`ModelNameError` (one line, ``label`` first, the
-    parser's line number kept) for a missing or unparsable file."""
-    if not Path(path).is_file():
-        raise ModelNameError(f"{label}: no such MJCF file; pass the path of an A1 .xml")
-    try:
-        return mujoco.MjSpec.from_file(str(path))
-    except ValueError as exc:
-        raise ModelNameError(
-            f"{label}: not a loadable MJCF ({_one_line(exc, 'parse error')})"
-        ) from None
