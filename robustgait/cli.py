@@ -158,7 +158,7 @@ def validate(
         # "\\[" : rich would read "[scenarios.NAME]" in a help text as markup and drop it
         str, typer.Option("--scenario", help="NAME of a \\[scenarios.NAME] table of the spec")
     ],
-    plant: Annotated[str, typer.Option("--plant", help="srb (template) or a1 (MuJoCo)")] = "srb",
+    plant: Annotated[str, typer.Option("--plant", help="srb (template) or mujoco (or a1)")] = "srb",
     controller: Annotated[
         str,
         typer.Option(
@@ -200,7 +200,7 @@ def validate(
         typer.Option("--calibrate-trials", help="seeds per calibration magnitude (default 10)"),
     ] = None,
     model: Annotated[
-        Path | None, typer.Option("--model", help="another A1 MJCF with our names (a1)")
+        Path | None, typer.Option("--model", help="another MJCF for [model] (mujoco)")
     ] = None,
     video: Annotated[
         Path | None,

@@ -43,7 +43,9 @@ def _mark_failure(ax, attrs: Mapping[str, Any], color: str) -> None:
         ax.axvline(tf, color=color, ls=":", lw=1.0)
 
 
-def _states_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -> Path:
+def _states_figure(
+    groups: Mapping[str, GroupLike], path: Path, scenario: str, robot: str = "A1"
+) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True, layout="constrained")
     first = next(iter(groups.values()))
     for ax in axes:
@@ -67,7 +69,7 @@ def _states_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -
     axes[2].set_ylabel("forward speed (m/s)")
     axes[2].set_xlabel("t (s)")
     axes[0].legend(fontsize=8, loc="best")
-    axes[0].set_title(f"A1 (MuJoCo), scenario '{scenario}'", fontsize=10)
+    axes[0].set_title(f"{robot} (MuJoCo), scenario '{scenario}'", fontsize=10)
     for ax in axes:
         ax.grid(alpha=0.3)
     return save(fig, path)
@@ -80,7 +82,9 @@ def _window(attrs: Mapping[str, Any], t: np.ndarray) -> tuple[float, float]:
     return t0, t0 + FORCE_WINDOW_S
 
 
-def _forces_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -> Path:
+def _forces_figure(
+    groups: Mapping[str, GroupLike], path: Path, scenario: str, robot: str = "A1"
+) -> Path:
     n = len(groups)
     fig, axes = plt.subplots(n, 2, figsize=(10, 2.4 * n + 0.6), squeeze=False, layout="constrained")
     for i, (name, g) in enumerate(groups.items()):
@@ -122,12 +126,15 @@ def _forces_figure(groups: Mapping[str, GroupLike], path: Path, scenario: str) -
         ax_s.legend(fontsize=7, loc="upper left", markerscale=6)
         ax_s.grid(alpha=0.3)
     axes[-1][0].set_xlabel("t (s)")
-    fig.suptitle(f"A1 ground-reaction forces, scenario '{scenario}'", fontsize=10)
+    fig.suptitle(f"{robot} ground-reaction forces, scenario '{scenario}'", fontsize=10)
     return save(fig, path)
 
 
-def a1_plots(groups: Mapping[str, GroupLike], folder: Path, scenario_name: str) -> list[Path]:
-    """Write the A1 validation figures for ``groups`` (controller name -> trial group).
+def a1_plots(
+    groups: Mapping[str, GroupLike], folder: Path, scenario_name: str, robot: str = "A1"
+) -> list[Path]:
+    """Write the full-order validation figures for ``groups`` (controller name -> trial group)
+    of the robot named ``robot``.
 
     Parameters
     ----------
@@ -149,6 +156,6 @@ def a1_plots(groups: Mapping[str, GroupLike], folder: Path, scenario_name: str) 
     if not groups:
         return []
     return [
-        _states_figure(groups, folder / f"a1-{scenario_name}-states.png", scenario_name),
-        _forces_figure(groups, folder / f"a1-{scenario_name}-forces.png", scenario_name),
+        _states_figure(groups, folder / f"a1-{scenario_name}-states.png", scenario_name, robot),
+        _forces_figure(groups, folder / f"a1-{scenario_name}-forces.png", scenario_name, robot),
     ]

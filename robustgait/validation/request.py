@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from robustgait.errors import UserError
 from robustgait.spec import GaitSpec, Scenario
@@ -77,7 +77,10 @@ class ValidateRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    plant: Literal["srb", "a1"] = "srb"
+    plant: Literal["srb", "a1"] = Field(
+        "srb", description="srb (the template) or mujoco (the full-order robot of [model]; "
+        "'a1' is its first name and the key campaigns keep)"
+    )  # fmt: skip
     mode: Literal["single", "sweep", "trials"] = "single"
     scenario: str
     controllers: tuple[str, ...] = ALL
@@ -88,12 +91,17 @@ class ValidateRequest(BaseModel):
     cluster: Literal["local"] | None = Field(None, description="'local': a Dask LocalCluster")
     calibrate: bool = False
     calibrate_trials: int = Field(10, ge=1, description="seeds per calibration magnitude")
-    model_path: str | None = Field(None, description="another A1 MJCF with our names")
+    model_path: str | None = Field(None, description="another quadruped MJCF (overrides [model])")
     video: str | None = Field(None, description="an mp4 per controller (single A1 runs)")
     video_size: str | None = Field(
         None, pattern=r"^[1-9][0-9]*x[1-9][0-9]*$", description="WIDTHxHEIGHT of the video (px)"
     )
     viewer: bool = False
+
+    @field_validator("plant", mode="before")
+    @classmethod
+    def _plant_alias(cls, v: object) -> object:
+        return "a1" if v == "mujoco" else v
 
     @model_validator(mode="after")
     def _rules(self) -> ValidateRequest:
@@ -134,7 +142,7 @@ class ValidateRequest(BaseModel):
             if self.video is not None or self.viewer:
                 raise ValueError("--video and --viewer render the MuJoCo robot: use --plant a1")
             if self.model_path is not None:
-                raise ValueError("--model is an MJCF of the A1: use it with --plant a1")
+                raise ValueError("--model is a MuJoCo robot: use it with --plant mujoco")
         if self.plant == "a1" and self.mode == "sweep":
             raise ValueError("margin sweeps run on the template: use --plant srb")
         return self

@@ -4,6 +4,7 @@ payload, the name checks of :mod:`robustgait.model.a1_names`.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -48,14 +49,14 @@ def load_scene(
     it is) is described and given the stack's names by
     :func:`~robustgait.sim.robot.canonical.canonical_spec`, whose checks refuse what the stack
     cannot run with one line; it gets the same block terrain (world boxes named ``block_NNNN``,
-    colliding with the robot only) and payload (a welded box body ``payload`` on ``trunk``),
-    added with ``mujoco.MjSpec``.
+    colliding with the robot only) and payload (a welded box body ``payload`` resting on the
+    top of that robot's trunk), added with ``mujoco.MjSpec``.
     """
     if source is None:
         return load_model(terrain=terrain, payload=payload)
     if not isinstance(source, RobotSource):
         source = RobotSource(str(source))
-    mspec, _, _ = canonical_spec(source)
+    mspec, desc, _ = canonical_spec(source)
     if terrain is not None:
         blocks = generate_blocks(terrain)
         for i, (c, h) in enumerate(zip(blocks.centre_m, blocks.half_size_m, strict=True)):
@@ -68,6 +69,9 @@ def load_scene(
                 conaffinity=1,
             )
     if payload is not None and payload.mass_kg > 0:
+        # the box rests on this robot's trunk (Payload's default height is the A1's top face)
+        top = desc.trunk_top_m + payload.half_size_m[2]
+        payload = replace(payload, pos_m=(payload.pos_m[0], payload.pos_m[1], top))
         body = mspec.body("trunk").add_body(
             name="payload",
             pos=list(payload.pos_m),

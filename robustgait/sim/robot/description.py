@@ -97,6 +97,7 @@ class RobotDescription:
     friction_mu: float
     timestep_s: float
     has_floor: bool = True
+    trunk_top_m: float = 0.0  # the top of the trunk's colliding geoms, trunk frame (a payload)
 
     @property
     def torque_limits_Nm(self) -> np.ndarray:
@@ -314,6 +315,20 @@ def describe(
     return _template(model, data, source, trunk, tuple(legs), qpos, key, grounds, max_timestep_s)
 
 
+def _trunk_top(model: mujoco.MjModel, trunk: int) -> float:
+    """The highest point of the trunk body's colliding geoms in its frame (bounding boxes)."""
+    top = 0.0
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != trunk or not _colliding(model, g):
+            continue
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, model.geom_quat[g])
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        z = model.geom_pos[g, 2] + R.reshape(3, 3)[2] @ centre
+        top = max(top, float(z + np.abs(R.reshape(3, 3)[2]) @ half))
+    return top
+
+
 def _template(model, data, source, trunk, legs, qpos, key, grounds, max_timestep_s):
     """The template numbers at the lowered stance, and the checks that need them."""
     com = np.array(data.subtree_com[trunk])
@@ -358,5 +373,5 @@ def _template(model, data, source, trunk, legs, qpos, key, grounds, max_timestep
         mass_kg=float(model.body_subtreemass[trunk]), inertia_kgm2=inertia,
         com_height_m=float(com[2] - ground_z), foot_offsets_m=feet[:, :2], hip_offsets_m=hips,
         gravity_mps2=float(np.linalg.norm(model.opt.gravity)), friction_mu=mu, timestep_s=h,
-        has_floor=has_floor,
+        has_floor=has_floor, trunk_top_m=_trunk_top(model, trunk),
     )  # fmt: skip
