@@ -163,3 +163,44 @@ def test_the_canonical_go2_scene_stands_and_its_shanks_are_found() -> None:
     meas = SRBMeasure(model)
     assert int(meas._calf_geom.sum()) == 12  # go2's three unnamed boxes per shank
     assert meas.mass_kg == pytest.approx(15.206, abs=1e-3)
+
+
+def test_robot_init_on_the_a1_gives_back_its_shipped_spec(tmp_path) -> None:
+    """The rules of robot init, applied to our own A1, reproduce the shipped spec but for the
+    two values the A1's spec set by hand before the rules (validation/robot_init.py): the swing
+    apex (0.3 x 0.269 m = 0.081 against 0.08) and the COM band's top (z0 + 0.15 = 0.399
+    against 0.40)."""
+    path = _write(tmp_path, a1_mjcf(), "a1.xml")
+    out = tmp_path / "a1.toml"
+    r = CliRunner().invoke(app, ["robot", "init", str(path), str(out)])
+    assert r.exit_code == 0, r.output
+    ours, shipped = load_spec(out), load_spec(ROOT / "gaits" / "trot_0p5.toml")
+    check_robot(shipped, describe(load_model()))
+    for field in ("mass_kg", "com_height_m", "gravity_mps2"):
+        assert getattr(ours.robot, field) == pytest.approx(getattr(shipped.robot, field), abs=2e-3)
+    a, b = ours.model_dump(), shipped.model_dump()
+    differ = {
+        f"{sec}.{k}"
+        for sec in ("mpc", "tune", "synth", "validate_", "failure", "wbc", "a1", "rmpc")
+        for k in a[sec] if a[sec][k] != b[sec][k]
+    }  # fmt: skip
+    assert differ == {"wbc.swing_apex_m", "failure.com_height_max_m"}, differ
+    assert ours.wbc.swing_apex_m == 0.081 and ours.failure.com_height_max_m == 0.399
+    for name, sc in shipped.scenarios.items():
+        assert ours.scenarios[name] == sc
+
+
+def test_model_overrides_a_spec_only_when_robot_agrees(tmp_path) -> None:
+    """--model is an override of [model]: a Go2 under the A1's [robot] is refused in one
+    line before any work."""
+    from robustgait.sim.a1.convert import convert_mjcf
+
+    go2 = convert_mjcf(mjcf_path(_gq("go2")), tmp_path / "go2.xml") and tmp_path / "go2.xml"
+    r = CliRunner().invoke(app, [
+        "validate", str(ROOT / "gaits" / "paper" / "trot_0p5.toml"), "--out", str(tmp_path / "o"),
+        "--plant", "mujoco", "--scenario", "flat", "--model", str(go2),
+    ])  # fmt: skip
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert r.exit_code == 2 and len(lines) == 1, r.output
+    assert "[robot] mass_kg = 12.453 disagrees" in lines[0] and "15.206" in lines[0]
+    assert "(--model)" in lines[0]
