@@ -204,3 +204,24 @@ def test_model_overrides_a_spec_only_when_robot_agrees(tmp_path) -> None:
     assert r.exit_code == 2 and len(lines) == 1, r.output
     assert "[robot] mass_kg = 12.453 disagrees" in lines[0] and "15.206" in lines[0]
     assert "(--model)" in lines[0]
+
+
+def test_a_log_names_its_joints_in_the_canonical_order() -> None:
+    """On a tree ordered FL, FR, RL, RR the log's q_joint and tau columns are permuted to the
+    canonical FR, FL, RR, RL (the A1's identity order leaves them as they are)."""
+    from robustgait.sim.layered.loop import TICK_RECORD
+    from robustgait.validation.a1_log import Recorder
+
+    model = load_scene(_gq("go2"))
+    order = [model.jnt_dofadr[model.joint(n).id] - 6 for n in ("FR_hip_joint", "FR_calf_joint")]
+    assert order == [3, 5]  # go2's FR leg is its second: dofs 9-11
+    full = [model.jnt_dofadr[model.joint(f"{leg}_{p}_joint").id] - 6
+            for leg in ("FR", "FL", "RR", "RL") for p in ("hip", "thigh", "calf")]  # fmt: skip
+    rec = Recorder(1, full)
+    rec._rows[0, 8:20] = np.arange(12.0)  # qpos[7:19] in the model's (dof) order
+    tau0 = sum(int(np.prod(shape)) for name, shape in TICK_RECORD[:2])
+    rec._acc[tau0 : tau0 + 12] = 100.0 + np.arange(12.0)
+    rec._i, rec._n = 1, 1
+    out = rec.arrays()
+    np.testing.assert_array_equal(out["q_joint"][0], np.array(full, dtype=float))
+    np.testing.assert_array_equal(out["tau"][0], 100.0 + np.array(full, dtype=float))

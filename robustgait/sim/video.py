@@ -38,6 +38,9 @@ __all__ = [
 FPS = 30
 WIDTH, HEIGHT = 320, 240
 CAMERA_DISTANCE_M = 1.3
+"""The camera's distance for the A1 (12.453 kg); another robot's scales with its size, taken as
+the cube root of its mass (a 25 kg Aliengo 1.64 m, a 127 kg HyQReal2 2.8 m)."""
+A1_MASS_KG = 12.453
 CAMERA_AZIMUTH_DEG = 135.0
 CAMERA_ELEVATION_DEG = -20.0
 VIEWER_SYNC_S = 1.0 / 60.0  # viewer refresh period in simulated time
@@ -156,7 +159,9 @@ class VideoRecorder:
             scene.flags[flag] = 0
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        self.camera.distance = CAMERA_DISTANCE_M
+        trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        scale = (float(model.body_subtreemass[max(trunk, 0)]) / A1_MASS_KG) ** (1.0 / 3.0)
+        self.camera.distance = CAMERA_DISTANCE_M * scale
         self.camera.azimuth = CAMERA_AZIMUTH_DEG
         self.camera.elevation = CAMERA_ELEVATION_DEG
         self._sink = _Sink(self.path, kind, width, height)

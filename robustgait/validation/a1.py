@@ -36,7 +36,7 @@ from robustgait.assemble import disturbance, layered_config, layered_loop
 from robustgait.control.mpc import MPCError
 from robustgait.control.robust_law import RobustLaw
 from robustgait.errors import UserError
-from robustgait.model.a1_names import LEGS
+from robustgait.model.a1_names import JOINT_NAMES, LEGS
 from robustgait.sim.a1 import Payload, load_scene
 from robustgait.sim.layered import LayeredConfig, LayeredLoop
 from robustgait.sim.robot.canonical import RobotSource
@@ -170,7 +170,8 @@ def run_a1_trial(
         recorder_video = VideoRecorder(model, Path(video), *(video_size or ()))
     if viewer:
         view = open_viewer_fn(model, loop.data)
-    rec = Recorder(int(math.ceil(T / loop.dt)) + 2)  # samples k dt <= T, and one spare
+    order = [model.jnt_dofadr[model.joint(n).id] - 6 for n in JOINT_NAMES]
+    rec = Recorder(int(math.ceil(T / loop.dt)) + 2, order)  # samples k dt <= T, and one spare
     n_steps = int(round(T / loop.h))
     outcome = Outcome(True)
     next_progress = PROGRESS_EVERY_S
