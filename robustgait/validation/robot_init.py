@@ -8,6 +8,9 @@ robot is and what was scaled to the A1 by hand rewritten by stated rules:
 * forces scale with the weight m g (the A1's 12.453 kg): ``mpc.f_max_N``, the scenarios'
   forces, the tune's force budgets and ``w_scale_N``, ``synth.w_scale_N``, the robust term's
   ``v_max_N`` and the observer's limit, the RL terrain force; the payload scales with m;
+* the MPC's force weight ``mpc.R_diag`` scales with 1 / m², so that a state error costs what
+  it costs on the A1 against the same acceleration's forces (the forces grow with m; without
+  this the A1's Q gives no orbit on a 40 kg a2 or heavier: the trunk tilts away);
 * lengths scale with the leg (thigh + calf; the A1's 0.40 m): the failure reach (= the leg),
   the tune's reach budget, the block heights; the COM band is [0.48 z0, z0 + 0.15];
 * the swing apex is 0.3 × the hip height (Quadruped-PyMPC's rule);
@@ -78,10 +81,13 @@ def robot_spec(
     s_f = desc.mass_kg / A1_MASS_KG
     s_l = desc.reach_m / A1_LEG_M
     z0 = desc.com_height_m
-    notes = [f"forces x {s_f:.3f} (m / {A1_MASS_KG} kg), lengths x {s_l:.3f} (leg / 0.40 m)"]
+    notes = [f"forces x {s_f:.3f} (m / {A1_MASS_KG} kg), mpc.R_diag x {1 / s_f**2:.4f} (1 / that"
+             f"^2), lengths x {s_l:.3f} (leg / 0.40 m)"]  # fmt: skip
     for section, field in FORCE_FIELDS:
         if field in spec.get(section, {}):
             spec[section][field] = _scale(spec[section][field], s_f, 1)
+    if "R_diag" in spec.get("mpc", {}):
+        spec["mpc"]["R_diag"] = [round(float(r) / (s_f * s_f), 6) for r in spec["mpc"]["R_diag"]]
     for section, field in LENGTH_FIELDS:
         if field in spec.get(section, {}):
             spec[section][field] = _scale(spec[section][field], s_l, 4)
@@ -150,9 +156,10 @@ def default_base() -> Path:
 
 def description_lines(desc: RobotDescription, source: RobotSource) -> list[str]:
     """What ``robot describe`` prints: the description, then the checks it passed."""
-    import numpy as np
 
-    f3 = lambda a: np.array2string(np.round(np.asarray(a), 4), separator=", ")  # noqa: E731
+    def f3(rows) -> str:
+        return "[" + ", ".join("[" + ", ".join(f"{v:.5f}" for v in r) + "]" for r in rows) + "]"
+
     lines = [
         f"model            {source.label}",
         f"trunk            {desc.trunk_name} (the free joint's body)",
