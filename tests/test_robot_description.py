@@ -225,3 +225,32 @@ def test_a_log_names_its_joints_in_the_canonical_order() -> None:
     out = rec.arrays()
     np.testing.assert_array_equal(out["q_joint"][0], np.array(full, dtype=float))
     np.testing.assert_array_equal(out["tau"][0], 100.0 + np.array(full, dtype=float))
+
+
+ROBOT_SPECS = sorted(
+    p for p in (ROOT / "gaits").rglob("*.toml") if "[model]" in p.read_text()
+)
+
+
+@pytest.mark.parametrize(
+    "path", ROBOT_SPECS, ids=[f"{p.parent.name}/{p.stem}" for p in ROBOT_SPECS]
+)
+def test_every_shipped_robot_spec_is_its_model(path) -> None:
+    """The shipped specs of other robots (gaits/go1/, gaits/go2/, ...) carry the [robot] of
+    the model their [model] names, within the stated tolerances, and every rule of robot
+    init: re-writing the spec from the model gives the same file (so a changed model file or
+    rule is caught here, not in a campaign)."""
+    import tomllib
+
+    from robustgait.validation.robot import robot_source, spec_robot
+    from robustgait.validation.robot_init import robot_spec
+
+    spec = load_spec(path)
+    desc = spec_robot(spec)
+    assert desc.timestep_s == 0.001 and desc.has_floor
+    base = ROOT / "gaits" / ("paper" if path.parent.name == "paper" else "") / "trot_0p5.toml"
+    with open(base, "rb") as f, open(path, "rb") as g:
+        written, shipped = tomllib.load(f), tomllib.load(g)
+    again, _ = robot_spec(desc, robot_source(spec), written, shipped["name"])
+    assert again == shipped
+    assert len(ROBOT_SPECS) >= 5
