@@ -254,3 +254,17 @@ def test_every_shipped_robot_spec_is_its_model(path) -> None:
     again, _ = robot_spec(desc, robot_source(spec), written, shipped["name"])
     assert again == shipped
     assert len(ROBOT_SPECS) >= 5
+
+
+def test_what_refers_to_a_renamed_body_follows_it(tmp_path) -> None:
+    """A trunk named otherwise (Spot's is ``body``), targeted by a light and named in a contact
+    exclude: the canonical scene renames it ``trunk`` and the light and the exclude follow."""
+    xml = a1_mjcf().replace('<body name="trunk"', '<body name="base"')
+    xml = xml.replace("<worldbody>", '<worldbody>\n    <light name="spot" mode="targetbody" '
+                      'target="base" pos="0 0 2"/>', 1)  # fmt: skip
+    xml = xml.replace("</mujoco>", '  <contact><exclude body1="base" body2="FR_hip"/></contact>'
+                      "\n</mujoco>")  # fmt: skip
+    model = load_scene(_write(tmp_path, xml))
+    trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    assert trunk >= 0 and model.light_targetbodyid[0] == trunk
+    assert model.nexclude == 1

@@ -151,6 +151,22 @@ def _objects(items: list, model: mujoco.MjModel, kind: mujoco.mjtObj) -> list:
     return items
 
 
+def _follow_renames(mspec: mujoco.MjSpec, moved: dict[str, str]) -> None:
+    """Point what refers to a renamed body, joint or geom by name at its new name: lights' and
+    cameras' targets, contact excludes and pairs, equality constraints (sensors are dropped,
+    tendons refer to joints the stack keeps)."""
+    if not moved:
+        return
+    refs = [(x, "targetbody") for x in (*mspec.lights, *mspec.cameras)]
+    refs += [(x, a) for x in mspec.excludes for a in ("bodyname1", "bodyname2")]
+    refs += [(x, a) for x in mspec.pairs for a in ("geomname1", "geomname2")]
+    refs += [(x, a) for x in mspec.equalities for a in ("name1", "name2")]
+    for x, attr in refs:
+        value = getattr(x, attr)
+        if value in moved:
+            setattr(x, attr, moved[value])
+
+
 def _name_objects(mspec: mujoco.MjSpec, model: mujoco.MjModel, desc: RobotDescription) -> None:
     """Give the described objects the stack's names (module text)."""
     obj = mujoco.mjtObj
@@ -166,8 +182,15 @@ def _name_objects(mspec: mujoco.MjSpec, model: mujoco.MjModel, desc: RobotDescri
         ]
         renames += [(mspec.joints, joints[j], f"{leg.name}_{part}_joint")
                     for j, part in zip(leg.joint_ids, PARTS, strict=True)]  # fmt: skip
+    old = {id(o): o.name for items in (bodies, joints, geoms) for o in items}
     for items, o, name in renames:
         _rename(items, o, name)
+    moved = {}
+    for items in (bodies, joints, geoms):
+        for o in items:
+            if old[id(o)] and old[id(o)] != o.name:
+                moved[old[id(o)]] = o.name
+    _follow_renames(mspec, moved)
     for leg in desc.legs:
         foot, foot_body = geoms[leg.foot_geom], bodies[leg.foot_body]
         site = mspec.site(f"{leg.name}_foot")
