@@ -119,13 +119,15 @@ def test_bad_campaign_input_is_one_line(pipeline, args, needle) -> None:
     _one_line_error(_cli("--out", str(pipeline), *args), needle)
 
 
-def test_a_model_lacking_a_foot_site_is_one_line(pipeline, tmp_path) -> None:
+def test_a_model_lacking_a_joint_is_one_line(pipeline, tmp_path) -> None:
+    """A missing foot site is added by the canonical scene; a joint the pattern does not find
+    cannot be, and is one line before any trial runs."""
     from robustgait.sim.a1 import a1_mjcf
 
-    bad = tmp_path / "a1_renamed_foot.xml"
-    bad.write_text(a1_mjcf().replace('<site name="RL_foot"', '<site name="RL_toe"'))
+    bad = tmp_path / "a1_renamed_knee.xml"
+    bad.write_text(a1_mjcf().replace('"RL_calf_joint"', '"RL_knee"'))
     r = _cli("--out", str(pipeline), "--plant", "a1", "--scenario", "flat", "--model", str(bad))
-    _one_line_error(r, "no site named 'RL_foot'")
+    _one_line_error(r, "names 'RL_calf_joint', which the model does not have")
 
 
 # ----------------------------------------------------------------------------- resume

@@ -77,6 +77,7 @@ def _first_solves(spec, A_bar, vertices, W_v, w_scale, progress) -> dict[str, Sy
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         warnings.filterwarnings("ignore", message=INACCURATE_WARNING)
+        warnings.filterwarnings("ignore", module=r"scipy\.")  # the scaling's DARE (lmi.scaling)
         with ThreadPoolExecutor(len(NORMS)) as pool:
             futures = {
                 norm: pool.submit(synthesize, norm, A_bar, vertices, W_v, w_scale,

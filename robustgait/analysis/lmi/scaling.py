@@ -11,6 +11,7 @@ scaling tried, and solve in 0.3 s once whitened.
 
 from __future__ import annotations
 
+import threading
 import warnings
 from typing import Any
 
@@ -41,8 +42,12 @@ SCALING_HINF_GRID = 128
 def _dare_gain(A, B, Q, R):
     """Stabilising LQR gain ``K`` (``v = K x``) and cost matrix of the DARE, or ``None``."""
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        if threading.current_thread() is threading.main_thread():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                P = solve_discrete_are(A, B, Q, R)
+        else:  # catch_warnings is not thread-safe: a thread's exit would restore the filters
+            # of another thread's entry (the synth stage's caller filters scipy's warnings)
             P = solve_discrete_are(A, B, Q, R)
         K = -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     except (np.linalg.LinAlgError, ValueError):
