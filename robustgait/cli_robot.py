@@ -16,6 +16,7 @@ from typing import Annotated
 import typer
 
 from robustgait.cli_common import _fail, _message, _user_errors, out
+from robustgait.model.a1_names import JOINT_PATTERN as DEFAULT_JOINT_PATTERN
 
 __all__ = ["model_app", "robot_app"]
 
@@ -58,7 +59,7 @@ def _source(model: str, pattern: str, keyframe: str | None, pose: str | None):
 @robot_app.command("describe")
 def robot_describe(
     model: ModelArg,
-    joint_pattern: PatternOpt = "{leg}_{part}_joint",
+    joint_pattern: PatternOpt = DEFAULT_JOINT_PATTERN,
     keyframe: KeyOpt = None,
     pose: PoseOpt = None,
 ):
@@ -79,7 +80,7 @@ def robot_describe(
 def robot_init(
     model: ModelArg,
     spec: Annotated[Path, typer.Argument(help="the gait spec to write (TOML)")],
-    joint_pattern: PatternOpt = "{leg}_{part}_joint",
+    joint_pattern: PatternOpt = DEFAULT_JOINT_PATTERN,
     keyframe: KeyOpt = None,
     pose: PoseOpt = None,
     base: Annotated[
@@ -126,7 +127,7 @@ def robot_init(
 def model_convert(
     src: Annotated[Path, typer.Argument(help="a quadruped MJCF")],
     dst: Annotated[Path, typer.Argument(help="where the converted MJCF goes")],
-    joint_pattern: PatternOpt = "{leg}_{part}_joint",
+    joint_pattern: PatternOpt = DEFAULT_JOINT_PATTERN,
     keyframe: KeyOpt = None,
     pose: PoseOpt = None,
 ):

@@ -268,3 +268,11 @@ def test_what_refers_to_a_renamed_body_follows_it(tmp_path) -> None:
     trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
     assert trunk >= 0 and model.light_targetbodyid[0] == trunk
     assert model.nexclude == 1
+
+
+def test_the_spec_default_joint_pattern_is_the_stacks() -> None:
+    """spec/ sits below model/ and cannot import it: its copy of the pattern must agree."""
+    from robustgait.model.a1_names import JOINT_PATTERN
+    from robustgait.spec.model import DEFAULT_JOINT_PATTERN
+
+    assert DEFAULT_JOINT_PATTERN == JOINT_PATTERN

@@ -28,7 +28,7 @@ import math
 from pathlib import Path
 
 from robustgait.sim.robot.canonical import RobotSource
-from robustgait.sim.robot.description import RobotDescription
+from robustgait.sim.robot.description import DEFAULT_JOINT_PATTERN, RobotDescription
 
 __all__ = ["A1_LEG_M", "A1_MASS_KG", "robot_spec", "toml_text"]
 
@@ -66,7 +66,7 @@ def robot_spec(
     model: dict = {"file": source.file}
     if source.package:
         model["package"] = source.package
-    if source.joint_pattern != "{leg}_{part}_joint":
+    if source.joint_pattern != DEFAULT_JOINT_PATTERN:
         model["joint_pattern"] = source.joint_pattern
     if source.keyframe:
         model["keyframe"] = source.keyframe
