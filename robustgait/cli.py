@@ -442,10 +442,12 @@ def _print_group(info: dict, indent: str) -> None:
         _print_group(sub, indent + "  ")
 
 
+from robustgait.cli_results import replay  # noqa: E402
 from robustgait.cli_robot import model_app, robot_app  # noqa: E402
 
 app.add_typer(model_app, name="model")
 app.add_typer(robot_app, name="robot")
+app.command("replay")(replay)
 
 
 def main() -> None:  # pragma: no cover

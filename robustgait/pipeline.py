@@ -9,7 +9,6 @@ calibration through :class:`CampaignFiles`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -24,7 +23,6 @@ from robustgait.artifacts import (
     Artifact,
     ArtifactError,
     Group,
-    file_sha256,
     is_current,
     load,
     read_artifact,
@@ -54,6 +52,7 @@ from robustgait.validation.laws import (
 )
 from robustgait.validation.records import RecordStore
 from robustgait.validation.request import ValidateRequest
+from robustgait.validation.robot import model_provenance
 
 STAGES: dict[str, ModuleType] = {
     "tune": tune,
@@ -216,27 +215,6 @@ def load_laws(
     return laws_from_artifacts(rs, arts, controllers), arts
 
 
-def model_provenance(spec: GaitSpec, request: ValidateRequest) -> dict[str, str]:
-    """``model_path`` and ``model_sha256`` of an A1 validation: the MJCF file (``--model``, else
-    the spec's ``[model]``) and its sha256, or our own model and the sha256 of its generated
-    MJCF (``a1_mjcf()``, the robot without terrain or payload); nothing for the template
-    plant."""
-    if request.plant != "a1":
-        return {}
-    from robustgait.validation.robot import robot_source
-
-    source = robot_source(spec, request.model_path)
-    if source is not None:
-        from robustgait.sim.robot.canonical import mjcf_path
-
-        path = mjcf_path(source)
-        return {"model_path": str(path.resolve()), "model_sha256": file_sha256(path)}
-    from robustgait.sim.a1 import a1_mjcf
-
-    digest = hashlib.sha256(a1_mjcf().encode()).hexdigest()
-    return {"model_path": "built-in (robustgait.sim.a1.a1_mjcf)", "model_sha256": digest}
-
-
 class CampaignFiles:
     """The files of one campaign (:class:`robustgait.stages.validate.CampaignIO`)."""
 
@@ -250,7 +228,7 @@ class CampaignFiles:
     ) -> None:
         self.spec, self.out_dir, self.request, self.inputs = spec, out_dir, request, inputs
         self.warn = warn  # one line per damaged record or calibration set aside
-        self.model_attrs = model_provenance(spec, request)
+        self.model_attrs = model_provenance(spec, request.plant, request.model_path)
         own = self.model_attrs.get("model_path", "built-in").startswith("built-in")
         self.model_sha256 = OWN_MODEL if own else self.model_attrs["model_sha256"]
 

@@ -66,18 +66,17 @@ def test_every_artifact_records_dependency_versions_and_the_commit(tmp_path, spe
 def test_an_a1_validation_records_its_model_and_hash(tmp_path, spec):
     import hashlib
 
-    from robustgait.pipeline import model_provenance
     from robustgait.sim.a1 import a1_mjcf
-    from robustgait.validation.request import make_request
+    from robustgait.validation.robot import model_provenance
 
-    own = model_provenance(spec, make_request(plant="a1", scenario="flat"))
+    own = model_provenance(spec, "a1", None)
     assert own["model_sha256"] == hashlib.sha256(a1_mjcf().encode()).hexdigest()
     assert own["model_sha256"] != "robustgait.sim.a1" and "built-in" in own["model_path"]
     path = tmp_path / "other.xml"
     path.write_text(a1_mjcf().replace("robustgait_a1", "other_a1"))
-    theirs = model_provenance(spec, make_request(plant="a1", scenario="flat", model_path=str(path)))
+    theirs = model_provenance(spec, "a1", str(path))
     assert theirs == {
         "model_path": str(path.resolve()),
         "model_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
     }
-    assert model_provenance(spec, make_request(plant="srb", scenario="flat")) == {}
+    assert model_provenance(spec, "srb", None) == {}

@@ -30,7 +30,7 @@ LAYERS: list[list[str]] = [
     ["robustgait.stages"],
     ["robustgait.pipeline"],
     ["robustgait.cli_common"],
-    ["robustgait.cli_robot"],
+    ["robustgait.cli_robot", "robustgait.cli_results"],
     ["robustgait.cli"],
     ["robustgait.__main__"],
 ]

@@ -124,6 +124,25 @@ class RobustLaw:
         n = Z_star.shape[1]
         return cls(np.zeros((12, 1)), np.zeros((2, 1, n)), Z_star, contact, True, "normal")
 
+    def digest(self) -> str:
+        """sha256 of every field, in declaration order (arrays by dtype, shape and bytes; the
+        vertex network by its own digest): names the law a trial record was run with."""
+        import hashlib
+        from dataclasses import fields
+
+        h = hashlib.sha256()
+        for f in fields(self):
+            v = getattr(self, f.name)
+            h.update(f.name.encode())
+            if isinstance(v, np.ndarray):
+                a = np.ascontiguousarray(v)
+                h.update(f"{a.dtype.str}{a.shape}".encode() + a.tobytes())
+            elif v is not None and hasattr(v, "digest"):
+                h.update(v.digest().encode())
+            else:
+                h.update(repr(v).encode())
+        return h.hexdigest()
+
     def error(self, k: int, z: np.ndarray) -> np.ndarray:
         """S (z - z*_k): the error in the law's coordinates."""
         dz = z[: self.n] - self.Z_star[k % self.M]

@@ -7,18 +7,23 @@ from pathlib import Path
 from robustgait.artifacts import Group
 
 
+INPUTS = "inputs"  # the group of what the trials read (robustgait.validation.snapshot)
+
+
 def validation_plots(path: Path, root: Group) -> list[Path]:
     if root.attrs["mode"] == "trials":
         from robustgait.plots.campaign import campaign_plots
 
         return campaign_plots(path, root)
+    runs = {name: g for name, g in root.groups.items() if name != INPUTS}
+    root = Group(data=root.data, attrs=root.attrs, units=root.units, groups=runs)
     if root.attrs["plant"] == "srb":
         from robustgait.plots.template import template_plots
 
         return template_plots(path, root)
     from robustgait.plots.a1 import a1_plots
 
-    return a1_plots(root.groups, path.parent, root.attrs["scenario"], robot_label(root.attrs))
+    return a1_plots(runs, path.parent, root.attrs["scenario"], robot_label(root.attrs))
 
 
 def robot_label(attrs) -> str:

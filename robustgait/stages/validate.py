@@ -53,6 +53,7 @@ from robustgait.validation.records import RecordStore
 from robustgait.validation.report import campaign_group, sector_attrs, summary_lines
 from robustgait.validation.request import ValidateRequest
 from robustgait.validation.runner import FALL_WINDOW_S, magnitude_field, raw_term_peaks
+from robustgait.validation.snapshot import inputs_group, records_data
 
 __all__ = ["CampaignIO", "ValidateResult", "run", "upstream"]
 
@@ -68,6 +69,7 @@ class CampaignIO(Protocol):
     """What a campaign needs from the pipeline (which owns every file)."""
 
     model_sha256: str  # of --model's MJCF (campaign key), or OWN_MODEL
+    model_attrs: dict[str, str]  # model_path and model_sha256 of the file read (provenance)
 
     def store(self, mode: str, key: dict[str, object]) -> RecordStore:
         """The record store of the campaign artifact ``mode`` ('trials', 'trials-calibrated')."""
@@ -173,15 +175,20 @@ def run(
                 raise TypeError("a campaign needs the pipeline's CampaignIO")
             result = _trials(spec, request, sc, laws, z0, extra, io, progress, on_trial)
         else:
-            result = _single(spec, request, sc, laws, z0, extra, progress)
+            model_attrs = {} if io is None else io.model_attrs
+            result = _single(spec, request, sc, laws, z0, extra, model_attrs, progress)
     _warn_sector(result.root, progress)
     return result
 
 
-def _single(spec, request, sc: Scenario, laws, z0, extra, progress) -> ValidateResult:
+def _single(spec, request, sc: Scenario, laws, z0, extra, model_attrs, progress):
     plant, name = request.plant, request.scenario
     root = _root(spec, request, "single")
     root.data.update(extra)
+    root.groups["inputs"] = inputs_group(
+        spec, plant, name, laws, z0, [sc.seed], math.nan, model_attrs, request.model_path,
+        scenario_json=root.attrs["scenario_json"],
+    )  # fmt: skip
     root.attrs["a1_orbit"] = spec.a1.orbit if plant == "a1" else "template"
     raw = walking = 0.0
     for c, law in laws.items():
@@ -290,6 +297,9 @@ def _trials(spec, request, sc, laws, z0, extra, io: CampaignIO, progress, on_tri
             f"in {store.folder}"
         )
         last = [-math.inf]
+        inputs = inputs_group(
+            spec, plant, name, plan.laws, z0, plan.seeds, magnitude, io.model_attrs, model
+        )
 
         def write(records) -> Group:
             root = campaign_group(
@@ -298,6 +308,8 @@ def _trials(spec, request, sc, laws, z0, extra, io: CampaignIO, progress, on_tri
                 law_on_s=law_on,
             )  # fmt: skip
             root.data.update(extra)
+            root.groups["inputs"] = inputs
+            root.data["records_json"] = records_data(records.values())
             io.publish(mode, root)
             last[0] = time.monotonic()
             return root

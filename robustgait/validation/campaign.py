@@ -184,12 +184,23 @@ def run_campaign(
     A record that comes back twice (a retried task whose first attempt also finished) is
     stored and counted once.
     """
+    digests = {c: law.digest() for c, law in plan.laws.items()}
     weights = {t.key: t.weights for t in plan.tasks()}
     # records of seeds beyond this plan (an earlier, larger --trials) stay on disk, unused;
-    # an RL-based robust MPC's records run with other weights (a retrained network) run again
+    # an RL-based robust MPC's records run with other weights (a retrained network) run
+    # again, and so does a record of another law (older records name none)
     loaded = store.load()
-    results = {k: r for k, r in loaded.items() if k in weights and r.weights == weights[k]}
+    results = {
+        k: r
+        for k, r in loaded.items()
+        if k in weights and r.weights == weights[k] and r.law_sha256 in ("", digests[r.controller])
+    }
     stale = {k for k in loaded if k in weights and k not in results}
+    other_law = sorted({c for (c, _s), r in loaded.items() if (c, _s) in stale and r.law_sha256})
+    for c in other_law:
+        n = sum(1 for k in stale if k[0] == c)
+        store.warn(f"warning: {n} records of {c} ran another law than today's artifacts give; "
+                   "they run again")  # fmt: skip
     on_record(None, results)
     todo = [t for t in plan.tasks() if t.key not in results]
     tag = hashlib.sha256(json.dumps(plan.key(), sort_keys=True).encode()).hexdigest()[:10]
@@ -267,8 +278,15 @@ def calibrate(
 
     def rate_at(m: float) -> float:
         p = Plan(
-            plan.spec, plan.plant, plan.scenario_name, normal, plan.z0, plan.seeds, m,
-            plan.model_path, plan.model_sha256,
+            plan.spec,
+            plan.plant,
+            plan.scenario_name,
+            normal,
+            plan.z0,
+            plan.seeds,
+            m,
+            plan.model_path,
+            plan.model_sha256,
         )
         store = store_for(m, p.key())
         recs = run_campaign(p, store, executor, on_record)

@@ -5,6 +5,8 @@ description (:func:`robustgait.sim.robot.description.describe`), and the check o
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from robustgait.errors import UserError
@@ -13,7 +15,14 @@ from robustgait.sim.robot.canonical import RobotSource, canonical_spec
 from robustgait.sim.robot.description import RobotDescription, describe
 from robustgait.spec import GaitSpec
 
-__all__ = ["ROBOT_TOLERANCES", "RobotMismatchError", "check_robot", "robot_source", "spec_robot"]
+__all__ = [
+    "ROBOT_TOLERANCES",
+    "RobotMismatchError",
+    "check_robot",
+    "model_provenance",
+    "robot_source",
+    "spec_robot",
+]
 
 ROBOT_TOLERANCES = {
     "mass_kg": ("rel", 1e-3),
@@ -45,6 +54,29 @@ def robot_source(spec: GaitSpec, model_path: str | None = None) -> RobotSource |
         file=file, package=package, joint_pattern=m.joint_pattern, keyframe=m.keyframe,
         standing_pose_rad=pose, timestep_s=m.timestep_s, add_floor=m.add_floor,
     )  # fmt: skip
+
+
+BUILTIN = "built-in (robustgait.sim.a1.a1_mjcf)"  # the model_path of our own A1
+
+
+def model_provenance(spec: GaitSpec, plant: str, model_path: str | None) -> dict[str, str]:
+    """``model_path`` and ``model_sha256`` of a full-order validation: the MJCF file
+    (``--model``, else the spec's ``[model]``) and its sha256, or our own model and the sha256
+    of its generated MJCF (``a1_mjcf()``, the robot without terrain or payload); nothing for
+    the template plant."""
+    if plant != "a1":
+        return {}
+    source = robot_source(spec, model_path)
+    if source is not None:
+        from robustgait.artifacts import file_sha256
+        from robustgait.sim.robot.canonical import mjcf_path
+
+        path = mjcf_path(source)
+        return {"model_path": str(path.resolve()), "model_sha256": file_sha256(path)}
+    from robustgait.sim.a1 import a1_mjcf
+
+    digest = hashlib.sha256(a1_mjcf().encode()).hexdigest()
+    return {"model_path": BUILTIN, "model_sha256": digest}
 
 
 def spec_robot(spec: GaitSpec, model_path: str | None = None) -> RobotDescription:

@@ -133,6 +133,11 @@ class TrialTask:
         return "" if self.law.rmpc is None else self.law.rmpc.digest()
 
     @property
+    def law_sha256(self) -> str:
+        """The digest of the law as applied (:meth:`RobustLaw.digest`)."""
+        return self.law.digest()
+
+    @property
     def magnitude(self) -> float:
         """The campaign's magnitude, as the resolved scenario holds it."""
         return float(getattr(self.scenario, magnitude_field(self.scenario)))
@@ -169,6 +174,8 @@ class TrialRecord:
     max_raw_v_N_before_fall: float = math.nan
     #: sha256 of the vertex network of an RL-based robust MPC (``rmpc2``, ``rmpc3``), else ''
     weights: str = ""
+    #: sha256 of the whole law the trial ran (:meth:`RobustLaw.digest`; '' in older records)
+    law_sha256: str = ""
 
     @property
     def key(self) -> tuple[str, int]:
@@ -299,4 +306,5 @@ def run_trial(task: TrialTask) -> TrialRecord:
         max_raw_v_N=peak,
         max_raw_v_N_before_fall=before_fall,
         weights=task.weights,
+        law_sha256=task.law_sha256,
     )
