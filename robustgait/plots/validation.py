@@ -6,7 +6,6 @@ from pathlib import Path
 
 from robustgait.artifacts import Group
 
-
 INPUTS = "inputs"  # the group of what the trials read (robustgait.validation.snapshot)
 
 
