@@ -16,7 +16,7 @@ from typing import Annotated
 
 import typer
 
-from robustgait.cli_common import _fail, _message, _user_errors, err, out
+from robustgait.cli_common import _fail, _message, _user_errors, err, invocation, out
 
 app = typer.Typer(
     add_completion=False,
@@ -153,6 +153,7 @@ def run(
 
 @app.command()
 def validate(
+    ctx: typer.Context,
     spec: SpecArg,
     scenario: Annotated[
         # "\\[" : rich would read "[scenarios.NAME]" in a help text as markup and drop it
@@ -239,7 +240,7 @@ def validate(
             scheduler=scheduler, cluster=cluster, calibrate=calibrate or None,
             calibrate_trials=calibrate_trials, model_path=None if model is None else str(model),
             video=None if video is None else str(video), video_size=video_size,
-            viewer=viewer or None,
+            viewer=viewer or None, command=invocation(ctx),
         )  # fmt: skip
         if video is not None:
             from robustgait.sim.video import check_video_writer
@@ -442,12 +443,14 @@ def _print_group(info: dict, indent: str) -> None:
         _print_group(sub, indent + "  ")
 
 
-from robustgait.cli_results import replay  # noqa: E402
+from robustgait.cli_results import record, render, replay  # noqa: E402
 from robustgait.cli_robot import model_app, robot_app  # noqa: E402
 
 app.add_typer(model_app, name="model")
 app.add_typer(robot_app, name="robot")
 app.command("replay")(replay)
+app.command("record")(record)
+app.command("render")(render)
 
 
 def main() -> None:  # pragma: no cover

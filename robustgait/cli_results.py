@@ -1,4 +1,6 @@
-"""The commands on results: ``replay`` re-runs an artifact's trials from its own inputs.
+"""The commands on results: ``replay`` re-runs an artifact's trials from its own inputs;
+``record`` writes a campaign's result record; ``render`` rewrites the docs' tables from the
+records (:mod:`robustgait.validation.results`).
 
 ``robustgait replay ARTIFACT [--seeds K | --seed S] [--controller C]`` prints one line per
 trial, then the verdict: exit 0 when every replayed field equals the artifact's, 1 when one
@@ -15,7 +17,7 @@ import typer
 
 from robustgait.cli_common import _fail, _message, _user_errors, err, out
 
-__all__ = ["replay"]
+__all__ = ["record", "render", "replay"]
 
 
 def replay(
@@ -85,3 +87,62 @@ def replay(
         out.print("no input differs from today's (commit, versions, BLAS kernel, model): the "
                   "trials are not deterministic; please report this", soft_wrap=True)  # fmt: skip
     raise typer.Exit(1)
+
+
+def record(
+    artifact: Annotated[Path, typer.Argument(help="a campaign artifact (validate/*-trials.h5)")],
+    dest: Annotated[Path, typer.Argument(help="the record to write (docs/results/records/*.json)")],
+    title: Annotated[str, typer.Option("--title", help="the result's name in its tables")],
+    baseline: Annotated[
+        str | None,
+        typer.Option("--baseline", help="pair against a controller, or OTHER.json:controller"),
+    ] = None,
+    controller: Annotated[
+        list[str] | None, typer.Option("--controller", help="record only these (repeatable)")
+    ] = None,
+    command: Annotated[
+        str | None, typer.Option("--command", help="the command, for an artifact without inputs")
+    ] = None,
+):
+    """Write the result record of a campaign: its command, provenance, per-seed outcomes and
+    summary."""
+    from robustgait.validation.results import result_record, write_record
+
+    names = [n for c in controller or [] for n in c.split(",") if n]
+    try:
+        rec = result_record(artifact, title, dest, baseline, names or None, command)
+    except _user_errors() as exc:
+        _fail(_message(exc))
+    write_record(rec, dest)
+    for c, s in rec["summary"].items():
+        out.print(f"{c}: {s['k']}/{s['n']} [{s['ci_low']:.3f}, {s['ci_high']:.3f}]")
+    out.print(f"wrote {dest}")
+
+
+def render(
+    pages: Annotated[
+        list[Path] | None, typer.Argument(help="pages (default: README.md, docs/results/*.md)")
+    ] = None,
+    check: Annotated[
+        bool, typer.Option("--check", help="change nothing; exit 1 if a table is stale")
+    ] = False,
+):
+    """Rewrite every results table of the pages from its records."""
+    from robustgait.files import write_text_atomic
+    from robustgait.validation.results import render_page, stale_pages
+
+    files = list(pages or [Path("README.md"), *sorted(Path("docs/results").glob("*.md"))])
+    try:
+        stale = stale_pages(files)
+    except (OSError, *_user_errors()) as exc:
+        _fail(_message(exc))
+    if check:
+        for p in stale:
+            out.print(f"{p}: a table differs from its records; run `robustgait render {p}`")
+        if stale:
+            raise typer.Exit(1)
+        out.print(f"{len(files)} pages: every table as its records give")
+        return
+    for p in stale:
+        write_text_atomic(p, render_page(p.read_text(), p.parent))
+        out.print(f"rendered {p}")

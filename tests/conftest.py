@@ -62,3 +62,23 @@ def pipeline(tmp_path_factory) -> Path:
     r = CliRunner().invoke(app, ["run", str(PAPER_SPEC), "--out", str(out)])
     assert r.exit_code == 0, r.output
     return out
+
+
+@pytest.fixture(scope="session")
+def campaign(pipeline, tmp_path_factory) -> Path:
+    """A 3-seed template campaign of the four controllers (1.5 s trials), in a copy of the
+    pipeline folder: its artifact."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from robustgait.cli import app
+
+    out = tmp_path_factory.mktemp("campaign") / "art"
+    shutil.copytree(pipeline, out, ignore=shutil.ignore_patterns("validate"))
+    r = CliRunner().invoke(app, [
+        "validate", str(PAPER_SPEC), "--out", str(out), "--scenario", "random_force",
+        "--trials", "3", "--workers", "1", "--set", "scenarios.random_force.duration_s=1.5",
+    ])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    return out / "validate" / "srb-random_force-trials.h5"

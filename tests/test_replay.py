@@ -19,8 +19,6 @@ from robustgait.validation.replay import environment_changes, open_replay
 from robustgait.validation.snapshot import law_from_group, law_group
 from tests.conftest import PAPER_SPEC
 
-TINY_S = 1.5  # simulated seconds of a template trial
-
 
 def _run(*args: str):
     return CliRunner().invoke(app, [*args])
@@ -56,24 +54,13 @@ def test_a_law_reads_back_with_every_field() -> None:
     assert law_group(law).attrs["digest"] == law.digest()
 
 
-@pytest.fixture(scope="module")
-def campaign(pipeline, tmp_path_factory) -> Path:
-    """A 3-seed template campaign of the four controllers, in a copy of the pipeline folder."""
-    out = tmp_path_factory.mktemp("replay") / "art"
-    shutil.copytree(pipeline, out, ignore=shutil.ignore_patterns("validate"))
-    r = _run("validate", str(PAPER_SPEC), "--out", str(out), "--scenario", "random_force",
-             "--trials", "3", "--workers", "1",
-             "--set", f"scenarios.random_force.duration_s={TINY_S}")  # fmt: skip
-    assert r.exit_code == 0, r.output
-    return out / "validate" / "srb-random_force-trials.h5"
-
-
 def test_a_campaign_replays_from_its_artifact_after_synth_changed(campaign, tmp_path) -> None:
     """The folder's synth.h5 now gives other gains (as after a synth run with other weights):
     the artifact, not the folder, supplies them, and every record repeats bit for bit."""
-    art = tmp_path / "a.h5"
-    shutil.copy(campaign, art)
-    with h5py.File(campaign.parent.parent / "synth.h5", "r+") as h:
+    folder = tmp_path / "art"
+    shutil.copytree(campaign.parent.parent, folder)
+    art = folder / "validate" / campaign.name
+    with h5py.File(folder / "synth.h5", "r+") as h:
         for name in ("h2/K", "hinf/K"):
             h[name][...] = 2.0 * h[name][()]
     r = _run("replay", str(art), "--workers", "1")

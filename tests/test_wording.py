@@ -9,7 +9,7 @@ import mujoco
 
 from robustgait.artifacts import Group
 from robustgait.validation.report import TALLY_SHOWN, summary_lines
-from robustgait.validation.runner import reason_category
+from robustgait.validation.runner import reason_category, reason_tally
 from robustgait.validation.trial import tilt_reason
 
 
@@ -19,6 +19,16 @@ def test_a_tilt_failure_names_the_limit_it_exceeded() -> None:
     near = tilt_reason(math.radians(34.3), math.radians(34.0))
     assert near == "tilt 34.3° exceeded the 34.0° limit"
     assert reason_category("tilt 35° exceeded the 34° limit") == "tilt #° exceeded the #° limit"
+
+
+def test_a_tally_groups_reasons_without_showing_its_placeholders() -> None:
+    reasons = ["tilt 35° exceeded the 34° limit", "tilt 52° exceeded the 34° limit",
+               "trunk link touched the block_17", "trunk link touched the block_3", "",
+               "foot RL 0.41 m from its hip (reach)"]  # fmt: skip
+    tally = reason_tally(reasons)
+    assert tally == {"tilt 35-52° exceeded the 34° limit": 2, "trunk link touched the block": 2,
+                     "foot RL 0.41 m from its hip (reach)": 1}  # fmt: skip
+    assert not any("#" in k for k in tally)
 
 
 def _root(tally: dict[str, int]) -> Group:
@@ -33,10 +43,11 @@ def _root(tally: dict[str, int]) -> Group:
 
 
 def test_the_summary_calls_the_magnitude_the_specs_and_counts_unshown_reasons() -> None:
-    tally = {"tilt #° exceeded the #° limit": 2, "trunk touched the ground": 1,
-             "foot FR # m from its hip (reach)": 1, "COM height # m outside the band": 1,
+    tally = {"tilt 35-41° exceeded the 34° limit": 2, "trunk touched the ground": 1,
+             "foot FR 0.41 m from its hip (reach)": 1, "COM height 0.1 m outside the band": 1,
              "simulation diverged (state not finite)": 1}  # fmt: skip
     lines = summary_lines(_root(tally))
+    assert "#" not in "\n".join(lines)
     assert "(spec 55 N)" in lines[0] and "paper" not in lines[0]
     assert len(tally) > TALLY_SHOWN
     assert lines[-1].endswith("; 2 more reasons x2 (see failure_tally_json)"), lines[-1]

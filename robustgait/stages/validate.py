@@ -187,7 +187,7 @@ def _single(spec, request, sc: Scenario, laws, z0, extra, model_attrs, progress)
     root.data.update(extra)
     root.groups["inputs"] = inputs_group(
         spec, plant, name, laws, z0, [sc.seed], math.nan, model_attrs, request.model_path,
-        scenario_json=root.attrs["scenario_json"],
+        scenario_json=root.attrs["scenario_json"], command=request.command,
     )  # fmt: skip
     root.attrs["a1_orbit"] = spec.a1.orbit if plant == "a1" else "template"
     raw = walking = 0.0
@@ -298,8 +298,9 @@ def _trials(spec, request, sc, laws, z0, extra, io: CampaignIO, progress, on_tri
         )
         last = [-math.inf]
         inputs = inputs_group(
-            spec, plant, name, plan.laws, z0, plan.seeds, magnitude, io.model_attrs, model
-        )
+            spec, plant, name, plan.laws, z0, plan.seeds, magnitude, io.model_attrs, model,
+            command=request.command,
+        )  # fmt: skip
 
         def write(records) -> Group:
             root = campaign_group(

@@ -20,7 +20,7 @@ one group per controller
     (nan: survived), ``distance_m``, ``simulated_s``, ``max_abs_y_m``, ``wall_s``; push
     scenarios add ``trace_t_s``, ``trace_com_y_m``, ``trace_com_z_m`` (trials x samples, nan
     padded; Fig. 11); attributes ``trials``, ``successes``, ``success_rate``, ``ci_low``,
-    ``ci_high`` (Wilson 95 %), ``failure_tally_json`` (reasons without numbers: count),
+    ``ci_high`` (Wilson 95 %), ``failure_tally_json`` (reasons grouped, numbers as ranges: count),
     ``failure_reasons_json`` (per seed), ``median_failure_time_s``, ``median_failure_distance_m``,
     ``max_raw_v_N``; ``survival_grid`` and ``survival_fraction`` (Fig. 10, :func:`survival`:
     the fraction of trials still going against distance on terrain, else against time);
@@ -38,8 +38,8 @@ import numpy as np
 from robustgait.artifacts import Group
 from robustgait.assemble import force_start_s
 from robustgait.validation.laws import SYNTHESIZED
-from robustgait.validation.runner import TrialRecord, magnitude_field, reason_category
-from robustgait.validation.stats import failure_tally, paired_counts, success, survival_curve
+from robustgait.validation.runner import TrialRecord, magnitude_field, reason_tally
+from robustgait.validation.stats import paired_counts, success, survival_curve
 
 __all__ = ["campaign_group", "sector_attrs", "summary_lines", "survival"]
 
@@ -80,9 +80,7 @@ def _controller_group(recs: list[TrialRecord], push: bool) -> Group:
         "success_rate": s.rate,
         "ci_low": s.ci_low,
         "ci_high": s.ci_high,
-        "failure_tally_json": json.dumps(
-            failure_tally(reason_category(r.failure_reason) for r in recs)
-        ),
+        "failure_tally_json": json.dumps(reason_tally(r.failure_reason for r in recs)),
         "failure_reasons_json": json.dumps({str(r.seed): r.failure_reason for r in failed}),
         "median_failure_time_s": float(np.median([r.failure_time_s for r in failed]))
         if failed

@@ -92,6 +92,7 @@ class ValidateRequest(BaseModel):
     calibrate: bool = False
     calibrate_trials: int = Field(10, ge=1, description="seeds per calibration magnitude")
     model_path: str | None = Field(None, description="another quadruped MJCF (overrides [model])")
+    command: str = Field("", description="the command line as typed (kept in the artifact)")
     video: str | None = Field(None, description="an mp4 per controller (single A1 runs)")
     video_size: str | None = Field(
         None, pattern=r"^[1-9][0-9]*x[1-9][0-9]*$", description="WIDTHxHEIGHT of the video (px)"

@@ -28,6 +28,7 @@ import json
 import math
 import re
 import time
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -45,6 +46,7 @@ __all__ = [
     "raw_term_peak_N",
     "raw_term_peaks",
     "reason_category",
+    "reason_tally",
     "run_trial",
     "trial_scenario",
 ]
@@ -202,9 +204,35 @@ def _nan_safe(v: Any) -> Any:
     return v
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d+)?")
+BLOCK_GEOM = re.compile(r"\bblock_\d+\b")  # terrain blocks are named block_0, block_1, ...
+
+
 def reason_category(reason: str) -> str:
-    """A failure reason without its numbers, for tallies ('tilt 35 deg ...' -> 'tilt # deg ...')."""
-    return re.sub(r"-?\d+(\.\d+)?", "#", reason) if reason else ""
+    """A failure reason without its numbers, the group of a tally ('tilt 35° exceeded the 34°
+    limit' -> 'tilt #° exceeded the #° limit'; 'block_17' -> 'block')."""
+    return NUMBER.sub("#", BLOCK_GEOM.sub("block", reason)) if reason else ""
+
+
+def reason_tally(reasons: Iterable[str]) -> dict[str, int]:
+    """The failure reasons ('' = survived, left out) counted by :func:`reason_category`, most
+    frequent first, each group named with the range of its numbers where they differ ('tilt
+    35-52° exceeded the 34° limit', 'trunk link touched the block')."""
+    groups: dict[str, list[list[str]]] = {}
+    for r in reasons:
+        if r:
+            plain = BLOCK_GEOM.sub("block", r)
+            groups.setdefault(reason_category(r), []).append(NUMBER.findall(plain))
+    out = {}
+    for cat, rows in sorted(groups.items(), key=lambda kv: (-len(kv[1]), kv[0])):
+        parts = cat.split("#")
+        text = parts[0]
+        for i, rest in enumerate(parts[1:]):
+            vals = [row[i] for row in rows]
+            lo, hi = min(vals, key=float), max(vals, key=float)
+            text += (lo if lo == hi else f"{lo}-{hi}") + rest
+        out[text] = len(rows)
+    return out
 
 
 def raw_term_peak_N(

@@ -168,10 +168,12 @@ def inputs_group(
     model_attrs: dict[str, str],
     model_path: str | None,
     scenario_json: str = "",
+    command: str = "",
 ) -> Group:
     """The ``inputs`` group (module text). ``model_attrs``: ``model_path`` (the file read) and
-    ``model_sha256`` (:func:`robustgait.pipeline.model_provenance`); ``model_path`` the
-    ``--model`` override (None: the spec's own)."""
+    ``model_sha256`` (:func:`robustgait.validation.robot.model_provenance`); ``model_path``
+    the ``--model`` override (None: the spec's own); ``command`` the command line as typed
+    (default: this process's arguments)."""
     file = model_attrs.get("model_path", "")
     g = Group(
         attrs={
@@ -181,7 +183,7 @@ def inputs_group(
             "model_path": model_path or "",
             "model_file": file,
             "model_sha256": model_attrs.get("model_sha256", ""),
-            "command": command_line(),
+            "command": command or command_line(),
             "environment_json": json.dumps(environment(), sort_keys=True),
             "spec_json": canonical_json(spec),
             "scenario_json": scenario_json,

@@ -7,7 +7,6 @@ Pure functions of outcomes; no files, no simulation.
 from __future__ import annotations
 
 import math
-from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -18,7 +17,6 @@ from robustgait.validation.metrics import wilson_interval
 __all__ = [
     "PairedCounts",
     "Success",
-    "failure_tally",
     "mcnemar_exact_p",
     "paired_counts",
     "success",
@@ -87,12 +85,6 @@ def paired_counts(robust: str, rob: Mapping[int, bool], normal: Mapping[int, boo
     only_n = sum(normal[s] and not rob[s] for s in seeds)
     neither = len(seeds) - both - only_r - only_n
     return PairedCounts(robust, both, only_r, only_n, neither, mcnemar_exact_p(only_r, only_n))
-
-
-def failure_tally(categories: Iterable[str]) -> dict[str, int]:
-    """Count of each failure category ('' = survived, left out), most frequent first."""
-    c = Counter(x for x in categories if x)
-    return dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def survival_curve(

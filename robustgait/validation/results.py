@@ -1,0 +1,263 @@
+"""Result records: the small, committed evidence behind every number the docs report, and the
+tables rendered from them.
+
+A record (``docs/results/records/<name>.json``) is written from a campaign artifact by
+``robustgait record``. It holds the command that ran the campaign, the provenance of its
+inputs (hashes, not arrays: the spec, the commit, the dependency versions, the BLAS kernel,
+the model, each law's digest), every per-seed outcome, and the summary: k/n, the Wilson 95 %
+interval and, against a baseline (a controller of the same campaign, or of another record on
+the same seeds), the paired counts and the exact McNemar p. :func:`read_record` recomputes the
+summary from the outcomes, so a record whose numbers were edited by hand does not read.
+
+A page (``README.md``, ``docs/results/*.md``) names records in a block::
+
+    <!-- results: records/go2_fig6_paper.json records/go2_fig6_tuned.json -->
+    | ... the table, rendered ... |
+    <!-- /results -->
+
+``robustgait render`` rewrites each block's table from its records (paths relative to the
+page); ``render --check`` (and a test) fails when a page's table differs from its records.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from robustgait.artifacts import Group, load
+from robustgait.errors import UserError
+from robustgait.files import write_text_atomic
+from robustgait.validation.snapshot import read_inputs, read_records
+from robustgait.validation.stats import paired_counts, success
+
+__all__ = [
+    "RecordError",
+    "read_record",
+    "render_page",
+    "result_record",
+    "stale_pages",
+    "write_record",
+]
+
+SCHEMA = "robustgait/result"
+VERSION = 1
+BLOCK = re.compile(r"(<!-- results: (?P<files>[^>]*?) -->\n)(?P<body>.*?)(<!-- /results -->)", re.S)
+
+
+class RecordError(UserError, ValueError):
+    """A result record that cannot be written, read or rendered (the message names why)."""
+
+
+def _text(v: Any) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def _outcomes(root: Group, controllers: list[str]) -> dict[str, dict[int, bool]]:
+    """Per controller, seed -> survived, from the artifact's stored records (or, for an
+    artifact older than those, its per-controller arrays)."""
+    if "records_json" in root.data:
+        recs = read_records(root.data["records_json"])
+        return {c: {s: r.survived for (cc, s), r in sorted(recs.items()) if cc == c}
+                for c in controllers}  # fmt: skip
+    out = {}
+    for c in controllers:
+        g = root.groups[c]
+        out[c] = {int(s): bool(v) for s, v in zip(g.data["seeds"], g.data["survived"], strict=True)}
+    return out
+
+
+def _provenance(root: Group) -> dict[str, Any]:
+    """Hashes of what the campaign's trials read (its ``inputs`` group where it has one)."""
+    a = root.attrs
+    prov: dict[str, Any] = {
+        "spec_sha256": _text(a.get("spec_sha256", "")),
+        "commit": _text(a.get("git_commit", "")),
+        "dependency_versions": json.loads(_text(a.get("dependency_versions_json", "{}"))),
+        "model_file": _text(a.get("model_path", "")),
+        "model_sha256": _text(a.get("model_sha256", "")),
+        "created_utc": _text(a.get("created_utc", "")),
+        "replayable": "inputs" in root.groups,
+    }
+    if "inputs" in root.groups:
+        i = read_inputs(root.groups["inputs"])
+        prov["laws"] = {c: law.digest() for c, law in i.laws.items()}
+        prov["blas_kernel"] = i.environment.get("blas_kernel", "")
+        prov["commit"] = i.environment.get("commit", prov["commit"])
+    return prov
+
+
+def _summary(
+    outcomes: dict[str, dict[int, bool]], baseline: tuple[str, dict[int, bool]] | None
+) -> dict[str, Any]:
+    """k/n, Wilson 95 % and, against ``baseline`` (name, seed -> survived), the paired
+    counts and the exact McNemar p, per controller."""
+    out = {}
+    for c, by_seed in outcomes.items():
+        s = success(by_seed[k] for k in sorted(by_seed))
+        row: dict[str, Any] = {"k": s.k, "n": s.n, "rate": s.rate, "ci_low": s.ci_low,
+                               "ci_high": s.ci_high}  # fmt: skip
+        if baseline is not None and baseline[0] != c:
+            p = paired_counts(c, by_seed, baseline[1])
+            row["vs"] = {"baseline": baseline[0], "only_this": p.only_robust,
+                         "only_baseline": p.only_normal, "both": p.both, "neither": p.neither,
+                         "pairs": p.pairs, "mcnemar_p": p.mcnemar_p}  # fmt: skip
+        out[c] = row
+    return out
+
+
+def _baseline(spec: str | None, outcomes: dict[str, dict[int, bool]], here: Path):
+    """(label, seed -> survived) of ``--baseline``: a controller of this campaign, or
+    ``RECORD.json:controller`` of another record (relative to the new record's folder)."""
+    if not spec:
+        return None
+    if ":" in spec:
+        file, c = spec.rsplit(":", 1)
+        other = read_record(here / file if not Path(file).is_absolute() else Path(file))
+        if c not in other["outcomes"]:
+            has = ", ".join(other["outcomes"])
+            raise RecordError(f"{file} has no controller '{c}' (it has {has})")
+        o = other["outcomes"][c]
+        return f"{other['title']}: {c}", dict(zip(o["seeds"], _bools(o["survived"]), strict=True))
+    if spec not in outcomes:
+        raise RecordError(f"the campaign has no controller '{spec}' (it has {', '.join(outcomes)})")
+    return spec, outcomes[spec]
+
+
+def _bools(s: str) -> list[bool]:
+    return [ch == "1" for ch in s]
+
+
+def result_record(
+    artifact: Path,
+    title: str,
+    out: Path,
+    baseline: str | None = None,
+    controllers: list[str] | None = None,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """The record of a campaign artifact (module text). ``baseline``: a controller of the
+    campaign or ``OTHER.json:controller``; ``command``: for an artifact older than its
+    inputs, the command that ran it."""
+    root = load(artifact).root
+    if _text(root.attrs.get("schema", "")) != "robustgait/validate" or _text(
+        root.attrs.get("mode", "")
+    ) != "trials":
+        raise RecordError(f"{artifact}: not a campaign artifact (validate/*-trials*.h5)")
+    ran = json.loads(_text(root.attrs["controllers_json"]))
+    names = controllers or ran
+    missing = [c for c in names if c not in ran]
+    if missing:
+        raise RecordError(f"{artifact} did not run {', '.join(missing)} (it ran {', '.join(ran)})")
+    if "inputs" in root.groups:
+        command = command or _text(root.groups["inputs"].attrs["command"])
+    if not command:
+        raise RecordError(f"{artifact} does not say which command ran it; pass --command")
+    outcomes = _outcomes(root, names)
+    base = _baseline(baseline, outcomes, Path(out).parent)
+    a = root.attrs
+    return {
+        "schema": SCHEMA,
+        "version": VERSION,
+        "title": title,
+        "command": command,
+        "plant": _text(a["plant"]),
+        "scenario": _text(a["scenario"]),
+        "magnitude_field": _text(a["magnitude_field"]),
+        "magnitude": float(a["magnitude"]),
+        "provenance": _provenance(root),
+        "baseline": baseline or "",
+        "baseline_outcomes": {} if base is None or baseline in outcomes else {
+            "label": base[0], "seeds": sorted(base[1]),
+            "survived": "".join("1" if base[1][s] else "0" for s in sorted(base[1]))},  # fmt: skip
+        "outcomes": {
+            c: {"seeds": sorted(o), "survived": "".join("1" if o[s] else "0" for s in sorted(o))}
+            for c, o in outcomes.items()
+        },
+        "summary": _summary(outcomes, base),
+    }
+
+
+def write_record(record: dict[str, Any], path: Path) -> Path:
+    """Write ``record`` atomically as sorted, indented JSON."""
+    return write_text_atomic(Path(path), json.dumps(record, indent=1, sort_keys=True) + "\n")
+
+
+def _record_baseline(rec: dict[str, Any], outcomes: dict[str, dict[int, bool]]):
+    b = rec.get("baseline", "")
+    if not b:
+        return None
+    if b in outcomes:
+        return b, outcomes[b]
+    o = rec["baseline_outcomes"]
+    return o["label"], dict(zip(o["seeds"], _bools(o["survived"]), strict=True))
+
+
+def read_record(path: Path) -> dict[str, Any]:
+    """A record, checked: its schema, and its summary recomputed from its outcomes."""
+    path = Path(path)
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise RecordError(f"{path}: not a readable result record ({type(exc).__name__})") from None
+    if not isinstance(rec, dict) or rec.get("schema") != SCHEMA:
+        raise RecordError(f"{path}: not a result record (schema {SCHEMA})")
+    outcomes = {c: dict(zip(o["seeds"], _bools(o["survived"]), strict=True))
+                for c, o in rec["outcomes"].items()}  # fmt: skip
+    again = _summary(outcomes, _record_baseline(rec, outcomes))
+    if json.loads(json.dumps(again)) != rec["summary"]:
+        raise RecordError(
+            f"{path}: its summary is not what its per-seed outcomes give; write it again with "
+            "`robustgait record`"
+        )
+    return rec
+
+
+def _p(p: float) -> str:
+    return "1" if p >= 0.9995 else (f"{p:.2g}" if p < 0.01 else f"{p:.2f}")
+
+
+def _row(rec: dict[str, Any], c: str) -> str:
+    s = rec["summary"][c]
+    cell = f"{s['k']}/{s['n']} = {s['rate']:.3f} [{s['ci_low']:.3f}, {s['ci_high']:.3f}]"
+    vs = s.get("vs")
+    paired = "—"
+    if vs is not None:
+        paired = (f"{vs['only_this']} / {vs['only_baseline']}, p = {_p(vs['mcnemar_p'])} "
+                  f"(vs {vs['baseline']})")  # fmt: skip
+    unit = "m" if rec["magnitude_field"] == "terrain_block_height_m" else "N"
+    mag = f"{rec['magnitude'] * 100:g} cm" if unit == "m" else f"{rec['magnitude']:g} N"
+    return f"| {rec['title']} | {mag} | {c} | {cell} | {paired} |"
+
+
+HEADER = (
+    "| result | magnitude | controller | success, Wilson 95 % | paired: only this / only "
+    "baseline, exact McNemar p |\n| --- | --- | --- | --- | --- |\n"
+)
+
+
+def render_table(records: list[dict[str, Any]]) -> str:
+    """The markdown table of ``records``: one row per (record, controller)."""
+    rows = [_row(r, c) for r in records for c in r["summary"]]
+    return HEADER + "\n".join(rows) + "\n"
+
+
+def render_page(text: str, folder: Path) -> str:
+    """``text`` with every results block's table rendered from its records (relative to
+    ``folder``)."""
+
+    def one(m: re.Match) -> str:
+        files = m.group("files").split()
+        if not files:
+            raise RecordError("a results block names no record")
+        recs = [read_record(folder / f) for f in files]
+        return m.group(1) + render_table(recs) + m.group(4)
+
+    return BLOCK.sub(one, text)
+
+
+def stale_pages(pages: list[Path]) -> list[Path]:
+    """The pages whose tables differ from their records."""
+    return [p for p in pages if render_page(p.read_text(), p.parent) != p.read_text()]
+
