@@ -11,7 +11,14 @@ import pytest
 from typer.testing import CliRunner
 
 from robustgait.cli import app
-from robustgait.validation.results import RecordError, read_record, render_page, stale_pages
+from robustgait.validation.results import (
+    RecordError,
+    read_record,
+    render_page,
+    seed_list,
+    seed_text,
+    stale_pages,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,7 +38,7 @@ def test_a_record_holds_the_campaigns_outcomes_and_paired_summary(campaign, tmp_
     with h5py.File(campaign) as h:
         for c, s in rec["summary"].items():
             assert (s["k"], s["n"]) == (h[c].attrs["successes"], h[c].attrs["trials"])
-            assert rec["outcomes"][c]["seeds"] == list(h[c]["seeds"][()])
+            assert rec["outcomes"][c]["seeds"] == seed_text(list(h[c]["seeds"][()]))
             if c != "normal":
                 v = h[c]["vs_normal"].attrs
                 assert (s["vs"]["only_this"], s["vs"]["only_baseline"]) == (
@@ -44,6 +51,11 @@ def test_a_record_holds_the_campaigns_outcomes_and_paired_summary(campaign, tmp_
     assert r.exit_code == 0, r.output
     assert read_record(other)["summary"]["h2"]["vs"] == rec["summary"]["h2"]["vs"] | {
         "baseline": "small: normal"}  # fmt: skip
+
+
+def test_seeds_are_stored_as_ranges() -> None:
+    assert seed_text([0, 1, 2, 5, 7, 8]) == "0-2,5,7-8"
+    assert seed_list("0-2,5,7-8") == [0, 1, 2, 5, 7, 8] and seed_list(seed_text([3])) == [3]
 
 
 def test_a_hand_edited_record_does_not_read(campaign, tmp_path) -> None:

@@ -37,6 +37,8 @@ __all__ = [
     "read_record",
     "render_page",
     "result_record",
+    "seed_list",
+    "seed_text",
     "stale_pages",
     "write_record",
 ]
@@ -118,8 +120,7 @@ def _baseline(spec: str | None, outcomes: dict[str, dict[int, bool]], here: Path
         if c not in other["outcomes"]:
             has = ", ".join(other["outcomes"])
             raise RecordError(f"{file} has no controller '{c}' (it has {has})")
-        o = other["outcomes"][c]
-        return f"{other['title']}: {c}", dict(zip(o["seeds"], _bools(o["survived"]), strict=True))
+        return f"{other['title']}: {c}", _by_seed(other["outcomes"][c])
     if spec not in outcomes:
         raise RecordError(f"the campaign has no controller '{spec}' (it has {', '.join(outcomes)})")
     return spec, outcomes[spec]
@@ -127,6 +128,37 @@ def _baseline(spec: str | None, outcomes: dict[str, dict[int, bool]], here: Path
 
 def _bools(s: str) -> list[bool]:
     return [ch == "1" for ch in s]
+
+
+def seed_text(seeds: list[int]) -> str:
+    """Sorted seeds as ranges: [0, 1, 2, 5, 7, 8] -> '0-2,5,7-8'."""
+    out, start = [], None
+    for i, s in enumerate(seeds):
+        if start is None:
+            start = s
+        if i + 1 == len(seeds) or seeds[i + 1] != s + 1:
+            out.append(f"{start}" if start == s else f"{start}-{s}")
+            start = None
+    return ",".join(out)
+
+
+def seed_list(text: str) -> list[int]:
+    """The seeds of :func:`seed_text`."""
+    out: list[int] = []
+    for part in filter(None, text.split(",")):
+        a, _, b = part.partition("-")
+        out += list(range(int(a), int(b or a) + 1))
+    return out
+
+
+def _column(o: dict[int, bool]) -> dict[str, str]:
+    """A controller's outcomes as stored: its seeds (ranges) and '1'/'0' per seed, in order."""
+    seeds = sorted(o)
+    return {"seeds": seed_text(seeds), "survived": "".join("1" if o[s] else "0" for s in seeds)}
+
+
+def _by_seed(col: dict[str, str]) -> dict[int, bool]:
+    return dict(zip(seed_list(col["seeds"]), _bools(col["survived"]), strict=True))
 
 
 def result_record(
@@ -154,13 +186,15 @@ def result_record(
         command = command or _text(root.groups["inputs"].attrs["command"])
     if not command:
         raise RecordError(f"{artifact} does not say which command ran it; pass --command")
-    outcomes = _outcomes(root, names)
-    base = _baseline(baseline, outcomes, Path(out).parent)
+    every = _outcomes(root, ran)
+    outcomes = {c: every[c] for c in names}
+    base = _baseline(baseline, every, Path(out).parent)
     a = root.attrs
     return {
         "schema": SCHEMA,
         "version": VERSION,
         "title": title,
+        "controllers": names,
         "command": command,
         "plant": _text(a["plant"]),
         "scenario": _text(a["scenario"]),
@@ -168,13 +202,10 @@ def result_record(
         "magnitude": float(a["magnitude"]),
         "provenance": _provenance(root),
         "baseline": baseline or "",
-        "baseline_outcomes": {} if base is None or baseline in outcomes else {
-            "label": base[0], "seeds": sorted(base[1]),
-            "survived": "".join("1" if base[1][s] else "0" for s in sorted(base[1]))},  # fmt: skip
-        "outcomes": {
-            c: {"seeds": sorted(o), "survived": "".join("1" if o[s] else "0" for s in sorted(o))}
-            for c, o in outcomes.items()
-        },
+        "baseline_outcomes": {}
+        if base is None or baseline in outcomes
+        else {"label": base[0], **_column(base[1])},
+        "outcomes": {c: _column(o) for c, o in outcomes.items()},
         "summary": _summary(outcomes, base),
     }
 
@@ -190,8 +221,7 @@ def _record_baseline(rec: dict[str, Any], outcomes: dict[str, dict[int, bool]]):
         return None
     if b in outcomes:
         return b, outcomes[b]
-    o = rec["baseline_outcomes"]
-    return o["label"], dict(zip(o["seeds"], _bools(o["survived"]), strict=True))
+    return rec["baseline_outcomes"]["label"], _by_seed(rec["baseline_outcomes"])
 
 
 def read_record(path: Path) -> dict[str, Any]:
@@ -203,8 +233,7 @@ def read_record(path: Path) -> dict[str, Any]:
         raise RecordError(f"{path}: not a readable result record ({type(exc).__name__})") from None
     if not isinstance(rec, dict) or rec.get("schema") != SCHEMA:
         raise RecordError(f"{path}: not a result record (schema {SCHEMA})")
-    outcomes = {c: dict(zip(o["seeds"], _bools(o["survived"]), strict=True))
-                for c, o in rec["outcomes"].items()}  # fmt: skip
+    outcomes = {c: _by_seed(o) for c, o in rec["outcomes"].items()}
     again = _summary(outcomes, _record_baseline(rec, outcomes))
     if json.loads(json.dumps(again)) != rec["summary"]:
         raise RecordError(
@@ -239,7 +268,7 @@ HEADER = (
 
 def render_table(records: list[dict[str, Any]]) -> str:
     """The markdown table of ``records``: one row per (record, controller)."""
-    rows = [_row(r, c) for r in records for c in r["summary"]]
+    rows = [_row(r, c) for r in records for c in r.get("controllers", r["summary"])]
     return HEADER + "\n".join(rows) + "\n"
 
 
