@@ -24,10 +24,12 @@ def test_a_tilt_failure_names_the_limit_it_exceeded() -> None:
 def test_a_tally_groups_reasons_without_showing_its_placeholders() -> None:
     reasons = ["tilt 35° exceeded the 34° limit", "tilt 52° exceeded the 34° limit",
                "trunk link touched the block_17", "trunk link touched the block_3", "",
-               "foot RL 0.41 m from its hip (reach)"]  # fmt: skip
+               "foot RL 0.41 m from its hip (reach)", "tilt 34.4° exceeded the 34.4° limit",
+               "foot RL 0.45 m from its hip (reach)"]  # fmt: skip
     tally = reason_tally(reasons)
-    assert tally == {"tilt 35-52° exceeded the 34° limit": 2, "trunk link touched the block": 2,
-                     "foot RL 0.41 m from its hip (reach)": 1}  # fmt: skip
+    # the limit printed as 34° and as 34.4° is one limit; 0.41 and 0.45 m are a range
+    assert tally == {"tilt 34.4-52° exceeded the 34° limit": 3, "trunk link touched the block": 2,
+                     "foot RL 0.41-0.45 m from its hip (reach)": 2}  # fmt: skip
     assert not any("#" in k for k in tally)
 
 

@@ -15,8 +15,10 @@ A page (``README.md``, ``docs/results/*.md``) names records in a block::
     | ... the table, rendered ... |
     <!-- /results -->
 
-``robustgait render`` rewrites each block's table from its records (paths relative to the
-page); ``render --check`` (and a test) fails when a page's table differs from its records.
+A number in prose or in another table is a cell, ``<!-- cell: records/NAME.json CONTROLLER
+-->k/n = rate % [lo, hi], p = ...<!-- /cell -->``. ``robustgait render`` rewrites each block's
+table and each cell from its records (paths relative to the page); ``render --check`` (and a
+test) fails when a page's table or cell differs from its records.
 """
 
 from __future__ import annotations
@@ -46,6 +48,9 @@ __all__ = [
 SCHEMA = "robustgait/result"
 VERSION = 1
 BLOCK = re.compile(r"(<!-- results: (?P<files>[^>]*?) -->\n)(?P<body>.*?)(<!-- /results -->)", re.S)
+CELL = re.compile(
+    r"(<!-- cell: (?P<file>\S+) (?P<controller>\S+) -->)(?P<body>.*?)(<!-- /cell -->)"
+)
 
 
 class RecordError(UserError, ValueError):
@@ -283,7 +288,25 @@ def render_page(text: str, folder: Path) -> str:
         recs = [read_record(folder / f) for f in files]
         return m.group(1) + render_table(recs) + m.group(4)
 
-    return BLOCK.sub(one, text)
+    def cell(m: re.Match) -> str:
+        rec = read_record(folder / m.group("file"))
+        c = m.group("controller")
+        if c not in rec["summary"]:
+            raise RecordError(f"{m.group('file')} has no controller '{c}'")
+        return m.group(1) + cell_text(rec["summary"][c]) + m.group(5)
+
+    return CELL.sub(cell, BLOCK.sub(one, text))
+
+
+def cell_text(s: dict[str, Any]) -> str:
+    """One controller's result inline: 'k/n = rate % [lo, hi]' and, against its baseline,
+    'p = ...'."""
+    text = f"{s['k']}/{s['n']} = {100 * s['rate']:.1f} % [{100 * s['ci_low']:.1f}, " \
+        f"{100 * s['ci_high']:.1f}]"  # fmt: skip
+    vs = s.get("vs")
+    if vs is not None:
+        text += f", p = {_p(vs['mcnemar_p'])}"
+    return text
 
 
 def stale_pages(pages: list[Path]) -> list[Path]:

@@ -214,6 +214,16 @@ def reason_category(reason: str) -> str:
     return NUMBER.sub("#", BLOCK_GEOM.sub("block", reason)) if reason else ""
 
 
+def _value_range(vals: list[str]) -> str:
+    """'lo-hi' of number strings, or one value where they agree at the precision of the
+    coarsest (a limit printed as 34° and as 34.4° is one limit)."""
+    lo, hi = min(vals, key=float), max(vals, key=float)
+    coarse = min(vals, key=lambda v: len(v.partition(".")[2]))
+    if float(hi) - float(lo) <= 0.5 * 10.0 ** -len(coarse.partition(".")[2]):
+        return coarse
+    return f"{lo}-{hi}"
+
+
 def reason_tally(reasons: Iterable[str]) -> dict[str, int]:
     """The failure reasons ('' = survived, left out) counted by :func:`reason_category`, most
     frequent first, each group named with the range of its numbers where they differ ('tilt
@@ -228,9 +238,7 @@ def reason_tally(reasons: Iterable[str]) -> dict[str, int]:
         parts = cat.split("#")
         text = parts[0]
         for i, rest in enumerate(parts[1:]):
-            vals = [row[i] for row in rows]
-            lo, hi = min(vals, key=float), max(vals, key=float)
-            text += (lo if lo == hi else f"{lo}-{hi}") + rest
+            text += _value_range([row[i] for row in rows]) + rest
         out[text] = len(rows)
     return out
 
