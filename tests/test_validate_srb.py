@@ -113,8 +113,9 @@ def test_validate_cli_writes_groups_and_plots(pipeline):
     assert r.exit_code == 0, r.output
     path = pipeline / "validate" / "srb-push_moderate.h5"
     with h5py.File(path) as h:
-        assert set(h) == {"normal", "h2", "hinf", "damper"}
-        for g in h.values():
+        assert set(h) == {"normal", "h2", "hinf", "damper", "inputs"}  # inputs: for replay
+        assert list(h["inputs/laws"]) == sorted(["normal", "h2", "hinf", "damper"])
+        for g in (h[c] for c in ("normal", "h2", "hinf", "damper")):
             for name in ("t", "x", "u", "u_mpc", "w", "contact"):
                 assert name in g
             for a in (
