@@ -47,8 +47,8 @@ def replay(
         names, chosen = rp.chosen(r, names, seeds, seed)
     except _user_errors() as exc:
         _fail(_message(exc))
-    i = r.inputs
-    err.print(f"  replaying {r.path}: {i.plant} {i.scenario}, {len(names)} controllers x "
+    i, p = r.inputs, r.inputs.plan
+    err.print(f"  replaying {r.path}: {p.plant} {p.scenario_name}, {len(names)} controllers x "
               f"{len(chosen)} seeds, from its own laws and model", soft_wrap=True)  # fmt: skip
     err.print(f"  recorded by: {i.command}", soft_wrap=True)
     done = [0]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +57,7 @@ class Replay:
 
     @property
     def controllers(self) -> list[str]:
-        return list(self.inputs.laws)
+        return list(self.inputs.plan.laws)
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ def chosen(
         if c not in ran:
             raise ReplayError(f"{replay.path} did not run '{c}' (it ran {', '.join(ran)})")
     held = sorted({s for (_c, s) in replay.records}) if replay.mode == "trials" else []
-    held = held or list(replay.inputs.seeds)
+    held = held or list(replay.inputs.plan.seeds)
     if seed is not None:
         if seed not in held:
             span = f"{held[0]}-{held[-1]}" if held else "none"
@@ -148,11 +148,12 @@ def environment_changes(inputs: TrialInputs) -> list[str]:
 
 def _model_change(inputs: TrialInputs) -> str:
     """One line when the model the trials read now is not the one the artifact ran."""
-    if inputs.plant != "a1":
+    p = inputs.plan
+    if p.plant != "a1":
         return ""
     from robustgait.validation.robot import model_provenance
 
-    now = model_provenance(inputs.spec, inputs.plant, inputs.model_path).get("model_sha256", "")
+    now = model_provenance(p.spec, p.plant, p.model_path).get("model_sha256", "")
     if now == inputs.model_sha256:
         return ""
     return (
@@ -194,11 +195,8 @@ def replay_trials(
 
     ``map_unordered(fn, tasks, key)`` is an executor's (:mod:`robustgait.validation.executors`;
     None: one after the other in this process)."""
-    from robustgait.validation.campaign import Plan
-
-    i = replay.inputs
-    laws = {c: i.laws[c] for c in controllers}
-    plan = Plan(i.spec, i.plant, i.scenario, laws, i.z0, seeds, i.magnitude, i.model_path)
+    p = replay.inputs.plan
+    plan = replace(p, laws={c: p.laws[c] for c in controllers}, seeds=seeds)
     tasks = [t for t in plan.tasks() if t.key in replay.records]
     run = map_unordered or (lambda fn, ts, _key: map(fn, ts))
     out: list[Difference] = []
@@ -219,18 +217,18 @@ def replay_single(
     on_trial: Callable[[str, list[Difference]], None] = lambda _c, _d: None,
 ) -> list[Difference]:
     """Re-run a single run's controllers and compare every logged dataset and the outcome."""
-    i = replay.inputs
-    sc = Scenario.model_validate(json.loads(i.scenario_json))
+    p = replay.inputs.plan
+    sc = Scenario.model_validate(json.loads(replay.inputs.scenario_json))
     out: list[Difference] = []
     for c in controllers:
-        if i.plant == "srb":
+        if p.plant == "srb":
             from robustgait.validation.srb import run_srb_trial
 
-            log = run_srb_trial(i.spec, sc, i.laws[c], i.z0)
+            log = run_srb_trial(p.spec, sc, p.laws[c], p.z0)
         else:
             from robustgait.validation.a1 import run_a1_trial
 
-            log = run_a1_trial(i.spec, sc, i.laws[c], model_path=i.model_path)
+            log = run_a1_trial(p.spec, sc, p.laws[c], model_path=p.model_path)
         diffs = log_differences(c, sc.seed, replay.root.groups[c], log.to_group())
         on_trial(c, diffs)
         out += diffs

@@ -89,7 +89,7 @@ def _provenance(root: Group) -> dict[str, Any]:
     }
     if "inputs" in root.groups:
         i = read_inputs(root.groups["inputs"])
-        prov["laws"] = {c: law.digest() for c, law in i.laws.items()}
+        prov["laws"] = {c: law.digest() for c, law in i.plan.laws.items()}
         prov["blas_kernel"] = i.environment.get("blas_kernel", "")
         prov["commit"] = i.environment.get("commit", prov["commit"])
     return prov

@@ -39,6 +39,7 @@ import numpy as np
 from robustgait.artifacts import Group, dependency_versions, git_commit
 from robustgait.control.robust_law import RobustLaw
 from robustgait.spec import GaitSpec, canonical_json
+from robustgait.validation.campaign import Plan
 from robustgait.validation.runner import TrialRecord
 
 __all__ = [
@@ -199,16 +200,10 @@ def inputs_group(
 
 @dataclass(frozen=True)
 class TrialInputs:
-    """The ``inputs`` group read back (:func:`read_inputs`)."""
+    """The ``inputs`` group read back (:func:`read_inputs`): the campaign's plan (a single
+    run's: its one seed, no magnitude) and what else the trials read."""
 
-    spec: GaitSpec
-    plant: str
-    scenario: str
-    laws: dict[str, RobustLaw]
-    z0: np.ndarray
-    seeds: list[int]
-    magnitude: float
-    model_path: str | None
+    plan: Plan  # spec, plant, scenario, the laws as applied, z0, seeds, magnitude, --model
     model_file: str
     model_sha256: str
     model_mjcf: bytes | None
@@ -224,15 +219,18 @@ def read_inputs(g: Group) -> TrialInputs:
     stored = g.groups["laws"].groups
     laws = {c: law_from_group(stored[c]) for c in json.loads(_text(a["controllers_json"]))}
     mjcf = g.data.get("model_mjcf")
-    return TrialInputs(
+    plan = Plan(
         spec=GaitSpec.model_validate(json.loads(_text(a["spec_json"]))),
         plant=_text(a["plant"]),
-        scenario=_text(a["scenario"]),
+        scenario_name=_text(a["scenario"]),
         laws=laws,
         z0=np.asarray(g.data["z0"]),
         seeds=[int(s) for s in g.data["seeds"]],
         magnitude=float(a["magnitude"]),
         model_path=_text(a["model_path"]) or None,
+    )
+    return TrialInputs(
+        plan=plan,
         model_file=_text(a["model_file"]),
         model_sha256=_text(a["model_sha256"]),
         model_mjcf=None if mjcf is None else bytes(mjcf),
