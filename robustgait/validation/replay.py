@@ -14,7 +14,6 @@ often explains it: the commit, a dependency version, the BLAS kernel, the model.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 from robustgait.artifacts import Group, load
 from robustgait.errors import UserError
 from robustgait.spec import Scenario
-from robustgait.validation.runner import OUTCOME_FIELDS, TrialRecord, TrialTask, run_trial
+from robustgait.validation.runner import OUTCOME_FIELDS, TrialRecord, TrialTask, nan_safe, run_trial
 from robustgait.validation.snapshot import TrialInputs, environment, read_inputs, read_records
 
 __all__ = [
@@ -162,15 +161,6 @@ def _model_change(inputs: TrialInputs) -> str:
     )
 
 
-def _same(a: object, b: object) -> bool:
-    """Equal, with NaN equal to NaN (lists element by element)."""
-    if isinstance(a, float) and isinstance(b, float):
-        return (math.isnan(a) and math.isnan(b)) or a == b
-    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    return a == b
-
-
 def record_differences(stored: TrialRecord, now: TrialRecord) -> list[Difference]:
     """The fields of :data:`COMPARED` in which ``now`` differs from ``stored`` (a record
     written before records named their law is not compared on it)."""
@@ -179,7 +169,7 @@ def record_differences(stored: TrialRecord, now: TrialRecord) -> list[Difference
         a, b = getattr(stored, f), getattr(now, f)
         if f == "law_sha256" and not a:
             continue
-        if not _same(a, b):
+        if nan_safe(a) != nan_safe(b):
             out.append(Difference(stored.controller, stored.seed, f, a, b))
     return out
 
@@ -250,7 +240,7 @@ def log_differences(controller: str, seed: int, stored: Group, now: Group) -> li
             out.append(Difference(controller, seed, name, f"{a.shape}", where))
     for name in OUTCOME_ATTRS:
         a, b = stored.attrs.get(name), now.attrs.get(name)
-        if not _same(_plain(a), _plain(b)):
+        if nan_safe(_plain(a)) != nan_safe(_plain(b)):
             out.append(Difference(controller, seed, name, _plain(a), _plain(b)))
     return out
 

@@ -31,7 +31,7 @@ from typing import Any
 from robustgait.artifacts import Group, load
 from robustgait.errors import UserError
 from robustgait.files import write_text_atomic
-from robustgait.validation.snapshot import read_inputs, read_records
+from robustgait.validation.snapshot import read_inputs, read_records, text_of
 from robustgait.validation.stats import paired_counts, success
 
 __all__ = [
@@ -57,10 +57,6 @@ class RecordError(UserError, ValueError):
     """A result record that cannot be written, read or rendered (the message names why)."""
 
 
-def _text(v: Any) -> str:
-    return v.decode() if isinstance(v, bytes) else str(v)
-
-
 def _outcomes(root: Group, controllers: list[str]) -> dict[str, dict[int, bool]]:
     """Per controller, seed -> survived, from the artifact's stored records (or, for an
     artifact older than those, its per-controller arrays)."""
@@ -79,12 +75,12 @@ def _provenance(root: Group) -> dict[str, Any]:
     """Hashes of what the campaign's trials read (its ``inputs`` group where it has one)."""
     a = root.attrs
     prov: dict[str, Any] = {
-        "spec_sha256": _text(a.get("spec_sha256", "")),
-        "commit": _text(a.get("git_commit", "")),
-        "dependency_versions": json.loads(_text(a.get("dependency_versions_json", "{}"))),
-        "model_file": _text(a.get("model_path", "")),
-        "model_sha256": _text(a.get("model_sha256", "")),
-        "created_utc": _text(a.get("created_utc", "")),
+        "spec_sha256": text_of(a.get("spec_sha256", "")),
+        "commit": text_of(a.get("git_commit", "")),
+        "dependency_versions": json.loads(text_of(a.get("dependency_versions_json", "{}"))),
+        "model_file": text_of(a.get("model_path", "")),
+        "model_sha256": text_of(a.get("model_sha256", "")),
+        "created_utc": text_of(a.get("created_utc", "")),
         "replayable": "inputs" in root.groups,
     }
     if "inputs" in root.groups:
@@ -178,17 +174,17 @@ def result_record(
     campaign or ``OTHER.json:controller``; ``command``: for an artifact older than its
     inputs, the command that ran it."""
     root = load(artifact).root
-    if _text(root.attrs.get("schema", "")) != "robustgait/validate" or _text(
+    if text_of(root.attrs.get("schema", "")) != "robustgait/validate" or text_of(
         root.attrs.get("mode", "")
     ) != "trials":
         raise RecordError(f"{artifact}: not a campaign artifact (validate/*-trials*.h5)")
-    ran = json.loads(_text(root.attrs["controllers_json"]))
+    ran = json.loads(text_of(root.attrs["controllers_json"]))
     names = controllers or ran
     missing = [c for c in names if c not in ran]
     if missing:
         raise RecordError(f"{artifact} did not run {', '.join(missing)} (it ran {', '.join(ran)})")
     if "inputs" in root.groups:
-        command = command or _text(root.groups["inputs"].attrs["command"])
+        command = command or text_of(root.groups["inputs"].attrs["command"])
     if not command:
         raise RecordError(f"{artifact} does not say which command ran it; pass --command")
     every = _outcomes(root, ran)
@@ -201,9 +197,9 @@ def result_record(
         "title": title,
         "controllers": names,
         "command": command,
-        "plant": _text(a["plant"]),
-        "scenario": _text(a["scenario"]),
-        "magnitude_field": _text(a["magnitude_field"]),
+        "plant": text_of(a["plant"]),
+        "scenario": text_of(a["scenario"]),
+        "magnitude_field": text_of(a["magnitude_field"]),
         "magnitude": float(a["magnitude"]),
         "provenance": _provenance(root),
         "baseline": baseline or "",

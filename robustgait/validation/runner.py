@@ -43,6 +43,7 @@ __all__ = [
     "TrialRecord",
     "TrialTask",
     "magnitude_field",
+    "nan_safe",
     "raw_term_peak_N",
     "raw_term_peaks",
     "reason_category",
@@ -185,7 +186,7 @@ class TrialRecord:
 
     def outcome(self) -> tuple:
         """Every field but the wall time: what determinism promises to reproduce bit for bit."""
-        return tuple(_nan_safe(getattr(self, f)) for f in OUTCOME_FIELDS)
+        return tuple(nan_safe(getattr(self, f)) for f in OUTCOME_FIELDS)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True, allow_nan=True)
@@ -195,12 +196,12 @@ class TrialRecord:
         return cls(**json.loads(text))
 
 
-def _nan_safe(v: Any) -> Any:
+def nan_safe(v: Any) -> Any:
     """NaN compares unequal to itself; map it to a marker so outcomes compare as values."""
     if isinstance(v, float) and math.isnan(v):
         return "nan"
     if isinstance(v, list):
-        return tuple(_nan_safe(x) for x in v)
+        return tuple(nan_safe(x) for x in v)
     return v
 
 

@@ -51,6 +51,7 @@ __all__ = [
     "read_inputs",
     "read_records",
     "records_data",
+    "text_of",
 ]
 
 NONE_FIELDS = "none_fields_json"  # the law fields that are None
@@ -58,7 +59,8 @@ TUPLE_FIELDS = "tuple_fields_json"  # the law fields stored as arrays that are t
 NETWORK = "rmpc"
 
 
-def _text(v: Any) -> str:
+def text_of(v: Any) -> str:
+    """A stored string attribute as text (h5py may give bytes)."""
     return v.decode() if isinstance(v, bytes | np.bytes_) else str(v)
 
 
@@ -112,7 +114,7 @@ def law_from_group(g: Group, check: bool = True) -> RobustLaw:
             kw[f.name] = g.data[f.name]
         elif f.name in g.attrs:
             v = g.attrs[f.name]
-            kw[f.name] = _text(v) if isinstance(v, bytes | np.bytes_) else v
+            kw[f.name] = text_of(v) if isinstance(v, bytes | np.bytes_) else v
     law = RobustLaw(**kw)
     if check and law.digest() != g.attrs["digest"]:
         raise ValueError(f"the stored law '{law.name}' does not read back to its digest")
@@ -217,26 +219,26 @@ def read_inputs(g: Group) -> TrialInputs:
     is not one)."""
     a = g.attrs
     stored = g.groups["laws"].groups
-    laws = {c: law_from_group(stored[c]) for c in json.loads(_text(a["controllers_json"]))}
+    laws = {c: law_from_group(stored[c]) for c in json.loads(text_of(a["controllers_json"]))}
     mjcf = g.data.get("model_mjcf")
     plan = Plan(
-        spec=GaitSpec.model_validate(json.loads(_text(a["spec_json"]))),
-        plant=_text(a["plant"]),
-        scenario_name=_text(a["scenario"]),
+        spec=GaitSpec.model_validate(json.loads(text_of(a["spec_json"]))),
+        plant=text_of(a["plant"]),
+        scenario_name=text_of(a["scenario"]),
         laws=laws,
         z0=np.asarray(g.data["z0"]),
         seeds=[int(s) for s in g.data["seeds"]],
         magnitude=float(a["magnitude"]),
-        model_path=_text(a["model_path"]) or None,
+        model_path=text_of(a["model_path"]) or None,
     )
     return TrialInputs(
         plan=plan,
-        model_file=_text(a["model_file"]),
-        model_sha256=_text(a["model_sha256"]),
+        model_file=text_of(a["model_file"]),
+        model_sha256=text_of(a["model_sha256"]),
         model_mjcf=None if mjcf is None else bytes(mjcf),
-        command=_text(a["command"]),
-        environment=json.loads(_text(a["environment_json"])),
-        scenario_json=_text(a.get("scenario_json", "")),
+        command=text_of(a["command"]),
+        environment=json.loads(text_of(a["environment_json"])),
+        scenario_json=text_of(a.get("scenario_json", "")),
     )
 
 
@@ -252,7 +254,7 @@ def records_data(records: Iterable[TrialRecord]) -> np.bytes_:
 def read_records(data: Any) -> dict[tuple[str, int], TrialRecord]:
     """The records :func:`records_data` stored, keyed (controller, seed)."""
     out = {}
-    for d in json.loads(_text(data)):
+    for d in json.loads(text_of(data)):
         rec = TrialRecord(**d)
         out[rec.key] = rec
     return out
