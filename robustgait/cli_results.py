@@ -90,7 +90,11 @@ def replay(
 
 
 def record(
-    artifact: Annotated[Path, typer.Argument(help="a campaign artifact (validate/*-trials.h5)")],
+    artifacts: Annotated[
+        list[Path],
+        typer.Argument(help="a campaign artifact (validate/*-trials.h5), or stage artifacts and "
+                       "single runs (tune.h5 gait.h5 synth.h5 validate/a1-flat.h5 ...)"),
+    ],
     dest: Annotated[Path, typer.Argument(help="the record to write (docs/results/records/*.json)")],
     title: Annotated[str, typer.Option("--title", help="the result's name in its tables")],
     baseline: Annotated[
@@ -101,21 +105,30 @@ def record(
         list[str] | None, typer.Option("--controller", help="record only these (repeatable)")
     ] = None,
     command: Annotated[
-        str | None, typer.Option("--command", help="the command, for an artifact without inputs")
+        str | None, typer.Option("--command", help="the command that made the artifacts, where "
+                                 "they do not say")
     ] = None,
 ):
-    """Write the result record of a campaign: its command, provenance, per-seed outcomes and
-    summary."""
-    from robustgait.validation.results import result_record, write_record
+    """Write a record: of a campaign (command, provenance, per-seed outcomes, summary), or the
+    facts of stage artifacts and single runs (every scalar they hold)."""
+    from robustgait.validation.facts import facts_record
+    from robustgait.validation.results import is_campaign, result_record, write_record
 
     names = [n for c in controller or [] for n in c.split(",") if n]
     try:
-        rec = result_record(artifact, title, dest, baseline, names or None, command)
-    except _user_errors() as exc:
+        if len(artifacts) == 1 and is_campaign(artifacts[0]):
+            rec = result_record(artifacts[0], title, dest, baseline, names or None, command)
+        else:
+            if baseline or names:
+                _fail("--baseline and --controller are for a campaign artifact alone")
+            rec = facts_record(artifacts, title, command)
+    except (OSError, *_user_errors()) as exc:
         _fail(_message(exc))
     write_record(rec, dest)
-    for c, s in rec["summary"].items():
+    for c, s in rec.get("summary", {}).items():
         out.print(f"{c}: {s['k']}/{s['n']} [{s['ci_low']:.3f}, {s['ci_high']:.3f}]")
+    if "facts" in rec:
+        out.print(f"{len(rec['facts'])} facts from {', '.join(rec['provenance'])}")
     out.print(f"wrote {dest}")
 
 

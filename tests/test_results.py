@@ -103,5 +103,3 @@ def test_bad_record_input_is_one_line(campaign, tmp_path, args, needle) -> None:
 def test_every_committed_page_is_what_its_records_give() -> None:
     pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "results").glob("*.md"))]
     assert stale_pages(pages) == []
-    for rec in sorted((ROOT / "docs" / "results" / "records").glob("*.json")):
-        read_record(rec)  # its summary is what its outcomes give

@@ -31,6 +31,7 @@ from typing import Any
 from robustgait.artifacts import Group, load
 from robustgait.errors import UserError
 from robustgait.files import write_text_atomic
+from robustgait.validation.facts import render_facts
 from robustgait.validation.snapshot import read_inputs, read_records, text_of
 from robustgait.validation.stats import paired_counts, success
 
@@ -38,6 +39,7 @@ __all__ = [
     "RecordError",
     "read_record",
     "render_page",
+    "is_campaign",
     "result_record",
     "seed_list",
     "seed_text",
@@ -162,6 +164,14 @@ def _by_seed(col: dict[str, str]) -> dict[int, bool]:
     return dict(zip(seed_list(col["seeds"]), _bools(col["survived"]), strict=True))
 
 
+def is_campaign(path: Path) -> bool:
+    """Whether ``path`` is a campaign artifact (``validate/*-trials*.h5``)."""
+    a = load(path).root.attrs
+    return text_of(a.get("schema", "")) == "robustgait/validate" and text_of(
+        a.get("mode", "")
+    ) == "trials"
+
+
 def result_record(
     artifact: Path,
     title: str,
@@ -174,9 +184,7 @@ def result_record(
     campaign or ``OTHER.json:controller``; ``command``: for an artifact older than its
     inputs, the command that ran it."""
     root = load(artifact).root
-    if text_of(root.attrs.get("schema", "")) != "robustgait/validate" or text_of(
-        root.attrs.get("mode", "")
-    ) != "trials":
+    if not is_campaign(artifact):
         raise RecordError(f"{artifact}: not a campaign artifact (validate/*-trials*.h5)")
     ran = json.loads(text_of(root.attrs["controllers_json"]))
     names = controllers or ran
@@ -291,7 +299,7 @@ def render_page(text: str, folder: Path) -> str:
             raise RecordError(f"{m.group('file')} has no controller '{c}'")
         return m.group(1) + cell_text(rec["summary"][c]) + m.group(5)
 
-    return CELL.sub(cell, BLOCK.sub(one, text))
+    return render_facts(CELL.sub(cell, BLOCK.sub(one, text)), folder)
 
 
 def cell_text(s: dict[str, Any]) -> str:
