@@ -16,7 +16,9 @@ A page (``README.md``, ``docs/results/*.md``) names records in a block::
     <!-- /results -->
 
 A number in prose or in another table is a cell, ``<!-- cell: records/NAME.json CONTROLLER
--->k/n = rate % [lo, hi], p = ...<!-- /cell -->``. ``robustgait render`` rewrites each block's
+-->k/n = rate % [lo, hi], p = ...<!-- /cell -->``; ``<!-- cell: FILE wall -->`` is the
+campaign's wall time, from its trials' (``wall``: seconds per controller, and the workers).
+``robustgait render`` rewrites each block's
 table and each cell from its records (paths relative to the page); ``render --check`` (and a
 test) fails when a page's table or cell differs from its records.
 """
@@ -57,6 +59,16 @@ CELL = re.compile(
 
 class RecordError(UserError, ValueError):
     """A result record that cannot be written, read or rendered (the message names why)."""
+
+
+def _wall(root: Group, controllers: list[str]) -> dict[str, Any]:
+    """The campaign's time: each controller's trials' wall seconds summed, and the workers
+    (empty for an artifact older than its stored records)."""
+    if "records_json" not in root.data:
+        return {}
+    recs = read_records(root.data["records_json"]).values()
+    per = {c: round(sum(r.wall_s for r in recs if r.controller == c), 1) for c in controllers}
+    return {"trial_s": per, "workers": int(root.attrs.get("workers", 1))}
 
 
 def _outcomes(root: Group, controllers: list[str]) -> dict[str, dict[int, bool]]:
@@ -216,6 +228,7 @@ def result_record(
         else {"label": base[0], **_column(base[1])},
         "outcomes": {c: _column(o) for c, o in outcomes.items()},
         "summary": _summary(outcomes, base),
+        "wall": _wall(root, names),
     }
 
 
@@ -295,11 +308,25 @@ def render_page(text: str, folder: Path) -> str:
     def cell(m: re.Match) -> str:
         rec = read_record(folder / m.group("file"))
         c = m.group("controller")
+        if c == "wall":
+            return m.group(1) + wall_text(rec, m.group("file")) + m.group(5)
         if c not in rec["summary"]:
             raise RecordError(f"{m.group('file')} has no controller '{c}'")
         return m.group(1) + cell_text(rec["summary"][c]) + m.group(5)
 
     return render_facts(CELL.sub(cell, BLOCK.sub(one, text)), folder)
+
+
+def wall_text(rec: dict[str, Any], name: str) -> str:
+    """The campaign's wall time on its workers, from its trials' (``<!-- cell: FILE wall -->``):
+    every recorded controller's trials, summed, over the workers."""
+    w = rec.get("wall") or {}
+    if not w:
+        raise RecordError(f"{name} holds no trial times (recorded from an older artifact)")
+    minutes = sum(w["trial_s"].values()) / w["workers"] / 60
+    n = sum(s["n"] for s in rec["summary"].values())
+    on = f"{n} trials on {w['workers']} worker{'s' if w['workers'] > 1 else ''}"
+    return f"{minutes:.0f} min for {on}" if minutes >= 2 else f"{60 * minutes:.0f} s for {on}"
 
 
 def cell_text(s: dict[str, Any]) -> str:
