@@ -39,6 +39,7 @@ from robustgait.control.robust_law import RobustLaw
 from robustgait.sim.timing import COMPONENTS, bare_step_times_s
 from robustgait.spec import load_spec
 from robustgait.validation.a1 import build_scene, run_a1_trial
+from robustgait.validation.facts import write_measured
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "gaits" / "trot_0p5.toml"
@@ -113,6 +114,8 @@ def main() -> None:
     parser.add_argument("--diagnostics", action="store_true", help="per-tick diagnostics on")
     parser.add_argument("--out", type=Path, default=None, help="artifact folder with gait.h5")
     parser.add_argument("--profile", action="store_true", help="print the cProfile top 25")
+    parser.add_argument("--record", type=Path, default=None, help="write the figures as a "
+                        "fact record (docs/results/records/*.json)")
     args = parser.parse_args()
     diag = "true" if args.diagnostics else "false"
     spec = load_spec(args.spec, overrides=[f"a1.diagnostics={diag}"])
@@ -191,6 +194,22 @@ def main() -> None:
     )
     if prof is not None:
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)
+    if args.record is not None:
+        figures = {f"{name}_us_per_ms": a[f"time_us_per_ms_{name}"] for name in COMPONENTS}
+        figures |= {
+            "bare_step_us": bare_us, "whole_loop_us_per_ms": wall_us,
+            "whole_loop_x_bare_step": wall_us / bare_us, "unaccounted_us_per_ms": other,
+            "real_time_factor": float(a["real_time_factor"]), "thread_cpu_us_per_ms": cpu_us,
+            "mpc_build_solve_median_us": float(a["mpc_qp_time_median_us"]),
+            "mpc_sample_median_us": float(a["mpc_sample_time_median_us"]),
+            "wbc_build_solve_median_us": float(a["wbc_build_solve_time_median_us"]),
+            "mpc_plain_daqp_median_us": float(med(mpc_plain)),
+            "wbc_plain_daqp_median_us": float(med(wbc_plain)),
+            "deadline_misses_1ms": int(a["deadline_misses_1ms"]),
+            "wbc_steps": int(a["wbc_steps"]), "simulated_s": float(a["simulated_s"]),
+        }  # fmt: skip
+        write_measured(args.record, "the full-order loop", {"bench_a1." + k: v
+                           for k, v in figures.items()})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -64,7 +64,7 @@ def bench_mpc(repeats: int = 20) -> None:
         )
 
 
-def bench_pipeline() -> None:
+def bench_pipeline(record: Path | None = None) -> None:
     from robustgait.artifacts import load
 
     exe = Path(sys.executable).with_name("robustgait")
@@ -88,16 +88,35 @@ def bench_pipeline() -> None:
         for norm in ("h2", "hinf"):
             print(f"    {norm} LMI solve {syn.group(norm).attrs['solve_time_s']:6.2f}")
         print(f"  whole `robustgait run --force` (process, plots, imports): {wall:.1f} s")
+        if record is not None:
+            from robustgait.validation.facts import facts_record
+            from robustgait.validation.results import write_record
+
+            stages = [Path(out) / f"{s}.h5" for s in ("tune", "gait", "linearize", "floquet",
+                                                      "synth")]  # fmt: skip
+            rec = facts_record(stages, "every stage, cold", "python bench/run.py --record DIR")
+            rec["facts"]["bench.run_wall_s"] = wall
+            rec["facts"]["bench.stages_wall_s"] = total
+            write_record(rec, record)
 
 
 if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--record", type=Path, default=None, help="write the stage times and the "
+                        "loop's figures as fact records into this folder")
+    args = parser.parse_args()
     print(
         f"python {sys.version.split()[0]}, cores {os.cpu_count()}, "
         f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}"
     )
     bench_mpc()
-    bench_pipeline()
+    bench_pipeline(args.record / "speed_stages.json" if args.record else None)
     for script in ("bench_tune.py", "bench_wbc.py", "bench_a1.py", "bench_campaign.py",
                    "bench_rmpc.py"):  # fmt: skip
         print()
-        subprocess.run([sys.executable, str(ROOT / "bench" / script)], check=False)
+        extra = []
+        if args.record is not None and script == "bench_a1.py":
+            extra = ["--record", str(args.record / "speed_loop.json")]
+        subprocess.run([sys.executable, str(ROOT / "bench" / script), *extra], check=False)

@@ -56,7 +56,8 @@ def test_a_page_renders_facts_and_catches_a_changed_one(pipeline, tmp_path) -> N
     page.write_text(
         "<!-- facts: records/f.json | design={title} | H2 μ={synth.h2.mu:.4g} | "
         "margin={gait.constraint_margin:.1f} N -->\n| old |\n<!-- /facts -->\n"
-        "ρ is <!-- fact: records/f.json {synth.h2.periodic_spectral_radius:.3f} -->?<!-- /fact -->.\n"
+        "ρ is <!-- fact: records/f.json {synth.h2.periodic_spectral_radius:.3f} -->?"
+        "<!-- /fact -->.\n"
     )
     assert stale_pages([page]) == [page]
     assert _run("render", str(page)).exit_code == 0

@@ -21,7 +21,7 @@ A page renders facts in two forms, their paths relative to the page::
     | ... one row per record, rendered ... |
     <!-- /facts -->
 
-    ... the margin is <!-- fact: records/a.json {gait.constraint_margin:.1f} N -->19.7 N<!-- /fact -->
+    the margin is <!-- fact: records/a.json {gait.constraint_margin:.1f} N -->19.7 N<!-- /fact -->
 
 A template is text with ``{key}`` or ``{key:format}`` fields; a list is rendered element by
 element, joined by " / "; ``{title}`` is the record's title. ``robustgait render`` writes them
@@ -42,15 +42,18 @@ from robustgait.artifacts import Group, file_sha256, load
 from robustgait.errors import UserError
 from robustgait.validation.snapshot import text_of
 
-__all__ = ["SCHEMA", "artifact_facts", "facts_record", "render_facts", "write_facts"]
+__all__ = ["SCHEMA", "artifact_facts", "facts_record", "render_facts", "write_measured"]
 
 SCHEMA = "robustgait/facts"
 VERSION = 1
 BLOCK = re.compile(
-    r"(<!-- facts: (?P<files>[^|>]*?) \| (?P<cols>[^>]*?) -->\n)(?P<body>.*?)(?P<end><!-- /facts -->)",
+    r"(<!-- facts: (?P<files>[^|>]*?) \| (?P<cols>[^>]*?) -->\n)(?P<body>.*?)"
+    r"(?P<end><!-- /facts -->)",
     re.S,
 )
-CELL = re.compile(r"(<!-- fact: (?P<file>\S+) (?P<tmpl>.*?) -->)(?P<body>.*?)(?P<end><!-- /fact -->)")
+CELL = re.compile(
+    r"(<!-- fact: (?P<file>\S+) (?P<tmpl>.*?) -->)(?P<body>.*?)(?P<end><!-- /fact -->)"
+)
 FIELD = re.compile(r"\{(?P<key>[^{}:]+)(?::(?P<fmt>[^{}]*))?\}")
 MAX_LIST = 16  # longer datasets are arrays, not facts
 MAX_TEXT = 200  # longer strings (definitions, JSON) are not facts
@@ -155,14 +158,18 @@ def facts_record(
             "provenance": provenance, "facts": dict(sorted(facts.items()))}  # fmt: skip
 
 
-def write_facts(
-    dest: Path, title: str, command: str, facts: dict[str, Any], provenance: dict[str, Any]
-) -> Path:
-    """Write a fact record of measured ``facts`` (a benchmark's figures)."""
-    from robustgait.files import write_text_atomic
+def write_measured(dest: Path, title: str, facts: dict[str, Any]) -> Path:
+    """Write a fact record of measured ``facts`` (a benchmark's figures): the command is this
+    process's, the provenance today's environment (commit, versions, BLAS kernel, machine)."""
+    import shlex
+    import sys
 
-    rec = {"schema": SCHEMA, "version": VERSION, "title": title, "command": command,
-           "provenance": provenance,
+    from robustgait.files import write_text_atomic
+    from robustgait.validation.snapshot import environment
+
+    argv = [Path(sys.argv[0]).as_posix(), *sys.argv[1:]]
+    rec = {"schema": SCHEMA, "version": VERSION, "title": title,
+           "command": "python " + shlex.join(argv), "provenance": {"environment": environment()},
            "facts": {k: _number(v) for k, v in sorted(facts.items())}}  # fmt: skip
     return write_text_atomic(Path(dest), json.dumps(rec, indent=1, sort_keys=True) + "\n")
 
