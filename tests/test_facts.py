@@ -55,7 +55,7 @@ def test_a_page_renders_facts_and_catches_a_changed_one(pipeline, tmp_path) -> N
     page = tmp_path / "page.md"
     page.write_text(
         "<!-- facts: records/f.json | design={title} | H2 μ={synth.h2.mu:.4g} | "
-        "margin={gait.constraint_margin:.1f} N -->\n| old |\n<!-- /facts -->\n"
+        "margin={gait.constraint_margin:.1f} N | Q_v={spec.mpc.Q_diag[3]:.0f} -->\n| old |\n<!-- /facts -->\n"
         "ρ is <!-- fact: records/f.json {synth.h2.periodic_spectral_radius:.3f} -->?"
         "<!-- /fact -->.\n"
     )
@@ -63,7 +63,8 @@ def test_a_page_renders_facts_and_catches_a_changed_one(pipeline, tmp_path) -> N
     assert _run("render", str(page)).exit_code == 0
     text = page.read_text()
     mu, margin = rec["facts"]["synth.h2.mu"], rec["facts"]["gait.constraint_margin"]
-    assert f"| paper A1 | {mu:.4g} | {margin:.1f} N |" in text and "| old |" not in text
+    q_v = rec["facts"]["spec.mpc.Q_diag"][3]
+    assert f"| paper A1 | {mu:.4g} | {margin:.1f} N | {q_v:.0f} |" in text and "| old |" not in text
     rho = rec["facts"]["synth.h2.periodic_spectral_radius"]
     assert f"-->{rho:.3f}<!-- /fact -->" in text
     assert _run("render", str(page), "--check").exit_code == 0
@@ -88,17 +89,23 @@ def test_bad_fact_input_is_one_line(pipeline, campaign, tmp_path) -> None:
 
 SPAN = re.compile(r"<!-- (cell|fact): .*? -->.*?<!-- /(cell|fact) -->")
 BLOCKS = re.compile(r"<!-- (results|facts): .*?<!-- /(results|facts) -->", re.S)
+# not measurements: code, links, references (trap 6, traps 1, 2, §3, eq. (30), Fig. 10), names
+# with a digit (H2, h2_observer, Λ_0); a number in scientific notation is a measurement
+NOT_NUMBERS = re.compile(
+    r"`[^`]*`|\]\([^)]*\)|(?:[Tt]raps?|§|eq\.|Eq\.|Fig\.|Figs\.|Theorem|Assumption) ?\(?\d+\)?"
+    r"(?:[,–-] ?\d+)*|\b(?!\d+(?:\.\d+)?e[+-]?\d+\b)\w*[^\W\d]\w*"
+)
 
 
 def unrecorded_rows(text: str) -> list[str]:
-    """The table rows of ``text`` outside a rendered block with a digit, beyond their first
-    column, that no rendered cell gives."""
+    """The table rows of ``text`` outside a rendered block with a measured number, beyond
+    their first column, that no rendered cell gives."""
     rows = []
     for line in BLOCKS.sub("", text).splitlines():
         if not line.startswith("|") or set(line) <= set("|- "):
             continue
-        cells = SPAN.sub("", line).strip("|").split("|")[1:]
-        if any(ch.isdigit() for c in cells for ch in c):
+        cells = NOT_NUMBERS.sub("", SPAN.sub("", line)).strip("|").split("|")[1:]
+        if any(re.search(r"[0-9]", c) for c in cells):
             rows.append(line)
     return rows
 
@@ -106,6 +113,8 @@ def unrecorded_rows(text: str) -> list[str]:
 def test_the_unrecorded_row_check_sees_a_number() -> None:
     assert unrecorded_rows("| a | b |\n| --- | --- |\n| x | 3/4 |\n") == ["| x | 3/4 |"]
     assert unrecorded_rows("| x | <!-- fact: f.json {k} -->3<!-- /fact --> N |\n") == []
+    assert unrecorded_rows("| x | H2 and h2_observer (trap 6, eq. (30), `a=1`) |\n") == []
+    assert unrecorded_rows("| x | gamma 1e4 |\n") == ["| x | gamma 1e4 |"]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)

@@ -23,8 +23,9 @@ A page renders facts in two forms, their paths relative to the page::
 
     the margin is <!-- fact: records/a.json {gait.constraint_margin:.1f} N -->19.7 N<!-- /fact -->
 
-A template is text with ``{key}`` or ``{key:format}`` fields; a list is rendered element by
-element, joined by " / "; ``{title}`` is the record's title. ``robustgait render`` writes them
+A template is text with ``{key}``, ``{key:format}`` or ``{key[i]:format}`` (a list's element)
+fields; a list is rendered element by element, joined by " / "; ``{title}`` is the record's
+title. ``robustgait render`` writes them
 and ``render --check`` (and ``tests/test_results.py``) fails when one differs.
 """
 
@@ -54,7 +55,7 @@ BLOCK = re.compile(
 CELL = re.compile(
     r"(<!-- fact: (?P<file>\S+) (?P<tmpl>.*?) -->)(?P<body>.*?)(?P<end><!-- /fact -->)"
 )
-FIELD = re.compile(r"\{(?P<key>[^{}:]+)(?::(?P<fmt>[^{}]*))?\}")
+FIELD = re.compile(r"\{(?P<key>[^{}:\[]+)(?:\[(?P<index>\d+)\])?(?::(?P<fmt>[^{}]*))?\}")
 MAX_LIST = 16  # longer datasets are arrays, not facts
 MAX_TEXT = 200  # longer strings (definitions, JSON) are not facts
 PROVENANCE_ATTRS = ("spec_sha256", "git_commit", "created_utc", "robustgait_version")
@@ -206,8 +207,14 @@ def fill(template: str, rec: dict[str, Any], name: str) -> str:
             return rec["title"]
         if key not in rec["facts"]:
             raise FactsError(f"{name} has no fact '{key}'")
+        v = rec["facts"][key]
+        if m.group("index") is not None:
+            i = int(m.group("index"))
+            if not isinstance(v, list) or i >= len(v):
+                raise FactsError(f"{name}: '{key}' has no element {i}")
+            v = v[i]
         try:
-            return _value(rec["facts"][key], m.group("fmt") or "")
+            return _value(v, m.group("fmt") or "")
         except (ValueError, TypeError):
             raise FactsError(f"{name}: '{key}' cannot be formatted as '{m.group('fmt')}'") from None
 
