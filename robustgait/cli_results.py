@@ -142,20 +142,31 @@ def render(
 ):
     """Rewrite every results table of the pages from its records."""
     from robustgait.files import write_text_atomic
-    from robustgait.validation.results import render_page, stale_pages
+    from robustgait.validation.results import (
+        render_figures,
+        render_page,
+        stale_figures,
+        stale_pages,
+    )
 
     files = list(pages or [Path("README.md"), *sorted(Path("docs/results").glob("*.md"))])
     try:
-        stale = stale_pages(files)
+        stale, figures = stale_pages(files), stale_figures(files)
     except (OSError, *_user_errors()) as exc:
         _fail(_message(exc))
     if check:
         for p in stale:
-            out.print(f"{p}: a table differs from its records; run `robustgait render {p}`")
-        if stale:
+            out.print(f"{p}: a table differs from its records; run `robustgait render {p}`",
+                      soft_wrap=True)
+        for f in figures:
+            out.print(f"{f}: not drawn from its records; run `robustgait render`", soft_wrap=True)
+        if stale or figures:
             raise typer.Exit(1)
-        out.print(f"{len(files)} pages: every table as its records give")
+        out.print(f"{len(files)} pages: every table and figure as its records give")
         return
     for p in stale:
         write_text_atomic(p, render_page(p.read_text(), p.parent))
         out.print(f"rendered {p}")
+    for p in files:
+        for f in render_figures(p):
+            out.print(f"drew {f}")

@@ -17,6 +17,7 @@ from robustgait.validation.results import (
     render_page,
     seed_list,
     seed_text,
+    stale_figures,
     stale_pages,
 )
 
@@ -105,3 +106,27 @@ def test_bad_record_input_is_one_line(campaign, tmp_path, args, needle) -> None:
 def test_every_committed_page_is_what_its_records_give() -> None:
     pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "results").glob("*.md"))]
     assert stale_pages(pages) == []
+
+
+def test_a_figure_is_drawn_from_its_records_and_found_stale(campaign, tmp_path) -> None:
+    (tmp_path / "records").mkdir()
+    rec_path = tmp_path / "records" / "a.json"
+    assert _run("record", str(campaign), str(rec_path), "--title", "tiny").exit_code == 0
+    page = tmp_path / "page.md"
+    page.write_text("<!-- figure: records/a.json -> fig/a.png -->\n![a](fig/a.png)\n")
+    assert stale_figures([page]) == [tmp_path / "fig" / "a.png"]  # not drawn yet
+    r = _run("render", str(page))
+    assert r.exit_code == 0 and "drew" in r.output, r.output
+    png = tmp_path / "fig" / "a.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and stale_figures([page]) == []
+    assert _run("render", str(page), "--check").exit_code == 0
+    # the same record of fewer controllers is another figure
+    assert _run("record", str(campaign), str(rec_path), "--title", "tiny", "--controller",
+                "normal").exit_code == 0  # fmt: skip
+    r = _run("render", str(page), "--check")
+    assert r.exit_code == 1 and "not drawn from its records" in r.output
+
+
+def test_every_committed_figure_is_drawn_from_its_records() -> None:
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "results").glob("*.md"))]
+    assert stale_figures(pages) == []

@@ -26,11 +26,11 @@ def controller_color(name: str) -> str:
     return COLORS.get(name, "tab:purple")
 
 
-def save(fig, path: Path) -> Path:
-    """Write the figure as PNG atomically (:func:`robustgait.files.write_atomic`)."""
+def save(fig, path: Path, metadata: dict[str, str] | None = None) -> Path:
+    """Write the figure as PNG atomically (:func:`robustgait.files.write_atomic`), with
+    ``metadata`` in its text chunks."""
     try:
-        return write_atomic(
-            Path(path), lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-        )
+        return write_atomic(Path(path), lambda tmp: fig.savefig(
+            tmp, format="png", dpi=110, bbox_inches="tight", metadata=metadata))  # fmt: skip
     finally:
         plt.close(fig)

@@ -21,6 +21,11 @@ campaign's wall time, from its trials' (``wall``: seconds per controller, and th
 ``robustgait render`` rewrites each block's
 table and each cell from its records (paths relative to the page); ``render --check`` (and a
 test) fails when a page's table or cell differs from its records.
+
+A figure is ``<!-- figure: records/a.json records/b.json -> ../figures/NAME.png -->``: the
+records' success rates with their intervals (:func:`robustgait.plots.results.records_figure`),
+drawn by ``render`` and found stale by ``render --check`` through the digest of the records'
+summaries that the PNG carries.
 """
 
 from __future__ import annotations
@@ -45,6 +50,8 @@ __all__ = [
     "result_record",
     "seed_list",
     "seed_text",
+    "render_figures",
+    "stale_figures",
     "stale_pages",
     "write_record",
 ]
@@ -275,8 +282,9 @@ def _row(rec: dict[str, Any], c: str) -> str:
     vs = s.get("vs")
     paired = "—"
     if vs is not None:
+        on = f", {vs['pairs']} paired" if vs["pairs"] != s["n"] else ""
         paired = (f"{vs['only_this']} / {vs['only_baseline']}, p = {_p(vs['mcnemar_p'])} "
-                  f"(vs {vs['baseline']})")  # fmt: skip
+                  f"(vs {vs['baseline']}{on})")  # fmt: skip
     unit = "m" if rec["magnitude_field"] == "terrain_block_height_m" else "N"
     mag = f"{rec['magnitude'] * 100:g} cm" if unit == "m" else f"{rec['magnitude']:g} N"
     return f"| {rec['title']} | {mag} | {c} | {cell} | {paired} |"
@@ -338,6 +346,45 @@ def cell_text(s: dict[str, Any]) -> str:
     if vs is not None:
         text += f", p = {_p(vs['mcnemar_p'])}"
     return text
+
+
+FIGURE = re.compile(r"<!-- figure: (?P<files>[^>]*?) -> (?P<png>\S+) -->")
+
+
+def _figures(page: Path) -> list[tuple[Path, list[dict[str, Any]], str]]:
+    """Each figure a page names: (its PNG, its records, the digest of their summaries)."""
+    import hashlib
+
+    out = []
+    for m in FIGURE.finditer(page.read_text()):
+        recs = [read_record(page.parent / f) for f in m.group("files").split()]
+        body = json.dumps([[r["title"], r["magnitude"], r["summary"]] for r in recs],
+                          sort_keys=True)  # fmt: skip
+        out.append((page.parent / m.group("png"), recs, hashlib.sha256(body.encode()).hexdigest()))
+    return out
+
+
+def _png_digest(png: Path) -> str:
+    from PIL import Image
+
+    try:
+        with Image.open(png) as im:
+            return str(im.text.get("Description", "")).removeprefix("robustgait records ")
+    except OSError:
+        return ""
+
+
+def stale_figures(pages: list[Path]) -> list[Path]:
+    """The figures the pages name whose PNG is missing or drawn from other records."""
+    return [png for p in pages for png, _, d in _figures(p) if _png_digest(png) != d]
+
+
+def render_figures(page: Path) -> list[Path]:
+    """Draw the page's stale figures from their records; the PNGs written."""
+    from robustgait.plots.results import records_figure
+
+    return [records_figure(recs, png, d) for png, recs, d in _figures(page)
+            if _png_digest(png) != d]  # fmt: skip
 
 
 def stale_pages(pages: list[Path]) -> list[Path]:
