@@ -106,15 +106,26 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--record", type=Path, default=None, help="write the stage times and the "
                         "loop's figures as fact records into this folder")
+    parser.add_argument("--only", default="", help="comma-separated: mpc, stages, tune, wbc, a1, "
+                        "campaign, rmpc (default: all)")
     args = parser.parse_args()
+    only = set(filter(None, args.only.split(",")))
+
+    def wanted(name: str) -> bool:
+        return not only or name in only
+
     print(
         f"python {sys.version.split()[0]}, cores {os.cpu_count()}, "
         f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}"
     )
-    bench_mpc()
-    bench_pipeline(args.record / "speed_stages.json" if args.record else None)
+    if wanted("mpc"):
+        bench_mpc()
+    if wanted("stages"):
+        bench_pipeline(args.record / "speed_stages.json" if args.record else None)
     for script in ("bench_tune.py", "bench_wbc.py", "bench_a1.py", "bench_campaign.py",
                    "bench_rmpc.py"):  # fmt: skip
+        if not wanted(script.removeprefix("bench_").removesuffix(".py")):
+            continue
         print()
         extra = []
         if args.record is not None and script == "bench_a1.py":

@@ -12,7 +12,8 @@ the spec hash, the commit, the dependency versions) and every scalar they hold, 
   artifact's schema (``tune``, ``gait``, ``linearize``, ``floquet``, ``synth``, ``validate``);
 * ``<stage>.<group>.<attr>`` for a group's (``synth.h2.mu``, ``validate.normal.survived``),
   and ``<stage>.<group>.<dataset>`` for a short numeric dataset (``synth.h2.vertex_norm_sq``);
-* ``spec.<section>.<field>`` for the resolved spec of the last artifact that holds one
+* ``spec.<section>.<field>`` for the resolved spec of the last artifact that holds one;
+* ``stages.wall_time_s``, the stage artifacts' wall times summed
   (``spec.robot.mass_kg``).
 
 A page renders facts in two forms, their paths relative to the page::
@@ -151,6 +152,9 @@ def facts_record(
             spec = json.loads(text_of(root.attrs["spec_json"]))
         if not command and "inputs" in root.groups:
             command = text_of(root.groups["inputs"].attrs.get("command", ""))
+    stages = [k for k in provenance if k != "validate" and f"{k}.wall_time_s" in facts]
+    if stages:  # the stages' time together (a single run's is its own)
+        facts["stages.wall_time_s"] = sum(facts[f"{k}.wall_time_s"] for k in stages)
     if spec is not None:
         _spec_facts(spec, "spec", facts)
     if not command:
