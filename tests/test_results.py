@@ -76,7 +76,8 @@ def test_a_page_is_rendered_from_its_records_and_checked(campaign, tmp_path) -> 
     page = tmp_path / "page.md"
     page.write_text("# Page\n\n<!-- results: records/a.json -->\n| old |\n<!-- /results -->\n"
                     "h2 got <!-- cell: records/a.json h2 -->3/3<!-- /cell --> here, in "
-                    "<!-- cell: records/a.json wall -->?<!-- /cell -->.\n")
+                    "<!-- cell: records/a.json wall -->?<!-- /cell --> at "
+                    "<!-- cell: records/a.json magnitude -->?<!-- /cell -->.\n")
     assert stale_pages([page]) == [page]
     r = _run("render", str(page), "--check")
     assert r.exit_code == 1 and "differs from its records" in r.output
@@ -85,7 +86,8 @@ def test_a_page_is_rendered_from_its_records_and_checked(campaign, tmp_path) -> 
     assert "| tiny | 55 N | normal | " in text and "(vs normal)" in text and "| old |" not in text
     k = read_record(tmp_path / "records" / "a.json")["summary"]["h2"]["k"]
     assert f"h2 got <!-- cell: records/a.json h2 -->{k}/3 = " in text and ", p = " in text
-    assert " s for 12 trials on 1 worker<!-- /cell -->." in text  # 4 controllers x 3 seeds
+    assert " s for 12 trials on 1 worker<!-- /cell --> at " in text  # 4 controllers x 3 seeds
+    assert "magnitude -->55 N<!-- /cell -->." in text
     assert _run("render", str(page), "--check").exit_code == 0
     assert render_page(text, tmp_path) == text
 

@@ -12,9 +12,9 @@ __all__ = ["records_figure"]
 
 
 def _label(rec: dict[str, Any], c: str) -> str:
-    m = rec["magnitude"]
-    mag = f"{m * 100:g} cm" if rec["magnitude_field"] == "terrain_block_height_m" else f"{m:g} N"
-    return f"{rec['title']}, {mag}: {c}"
+    from robustgait.validation.results import magnitude_text
+
+    return f"{rec['title']}, {magnitude_text(rec)}: {c}"
 
 
 def records_figure(records: list[dict[str, Any]], path: Path, digest: str) -> Path:

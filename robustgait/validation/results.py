@@ -17,7 +17,8 @@ A page (``README.md``, ``docs/results/*.md``) names records in a block::
 
 A number in prose or in another table is a cell, ``<!-- cell: records/NAME.json CONTROLLER
 -->k/n = rate % [lo, hi], p = ...<!-- /cell -->``; ``<!-- cell: FILE wall -->`` is the
-campaign's wall time, from its trials' (``wall``: seconds per controller, and the workers).
+campaign's wall time, from its trials' (``wall``: seconds per controller, and the workers), and
+``<!-- cell: FILE magnitude -->`` its force or block height.
 ``robustgait render`` rewrites each block's
 table and each cell from its records (paths relative to the page); ``render --check`` (and a
 test) fails when a page's table or cell differs from its records.
@@ -285,9 +286,14 @@ def _row(rec: dict[str, Any], c: str) -> str:
         on = f", {vs['pairs']} paired" if vs["pairs"] != s["n"] else ""
         paired = (f"{vs['only_this']} / {vs['only_baseline']}, p = {_p(vs['mcnemar_p'])} "
                   f"(vs {vs['baseline']}{on})")  # fmt: skip
-    unit = "m" if rec["magnitude_field"] == "terrain_block_height_m" else "N"
-    mag = f"{rec['magnitude'] * 100:g} cm" if unit == "m" else f"{rec['magnitude']:g} N"
-    return f"| {rec['title']} | {mag} | {c} | {cell} | {paired} |"
+    return f"| {rec['title']} | {magnitude_text(rec)} | {c} | {cell} | {paired} |"
+
+
+def magnitude_text(rec: dict[str, Any]) -> str:
+    """The campaign's magnitude with its unit: '50 N', '6.25 cm'."""
+    if rec["magnitude_field"] == "terrain_block_height_m":
+        return f"{rec['magnitude'] * 100:g} cm"
+    return f"{rec['magnitude']:g} N"
 
 
 HEADER = (
@@ -318,6 +324,8 @@ def render_page(text: str, folder: Path) -> str:
         c = m.group("controller")
         if c == "wall":
             return m.group(1) + wall_text(rec, m.group("file")) + m.group(5)
+        if c == "magnitude":
+            return m.group(1) + magnitude_text(rec) + m.group(5)
         if c not in rec["summary"]:
             raise RecordError(f"{m.group('file')} has no controller '{c}'")
         return m.group(1) + cell_text(rec["summary"][c]) + m.group(5)
@@ -330,7 +338,8 @@ def wall_text(rec: dict[str, Any], name: str) -> str:
     every recorded controller's trials, summed, over the workers."""
     w = rec.get("wall") or {}
     if not w:
-        raise RecordError(f"{name} holds no trial times (recorded from an older artifact)")
+        raise RecordError(f"{name} holds no trial times: write it again with `robustgait record` "
+                          "(an artifact older than its stored records has none)")
     minutes = sum(w["trial_s"].values()) / w["workers"] / 60
     n = sum(s["n"] for s in rec["summary"].values())
     on = f"{n} trials on {w['workers']} worker{'s' if w['workers'] > 1 else ''}"
