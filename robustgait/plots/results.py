@@ -11,26 +11,18 @@ from robustgait.plots.figure import controller_color, plt, save
 __all__ = ["records_figure"]
 
 
-def _label(rec: dict[str, Any], c: str) -> str:
-    from robustgait.validation.results import magnitude_text
-
-    return f"{rec['title']}, {magnitude_text(rec)}: {c}"
-
-
-def records_figure(records: list[dict[str, Any]], path: Path, digest: str) -> Path:
-    """Bars of success with Wilson 95 % intervals, top to bottom in the records' order;
-    ``digest`` (of the records' summaries) goes into the PNG's text, so a stale figure is
-    found without drawing it again."""
-    rows = [(r, c) for r in records for c in r.get("controllers", r["summary"])]
-    fig, ax = plt.subplots(figsize=(7.5, 0.9 + 0.32 * len(rows)))
-    for i, (r, c) in enumerate(rows):
-        s = r["summary"][c]
-        y = len(rows) - 1 - i
+def records_figure(bars: list[tuple[str, str, dict[str, Any]]], path: Path, digest: str) -> Path:
+    """Bars of success with Wilson 95 % intervals, top to bottom in the order given: each a
+    (label, controller, summary with k, n, rate, ci_low, ci_high). ``digest`` (of the records'
+    summaries) goes into the PNG's text, so a stale figure is found without drawing it again."""
+    fig, ax = plt.subplots(figsize=(7.5, 0.9 + 0.32 * len(bars)))
+    for i, (_, c, s) in enumerate(bars):
+        y = len(bars) - 1 - i
         ax.barh(y, s["rate"], color=controller_color(c), alpha=0.75)
         ax.errorbar(s["rate"], y, xerr=[[s["rate"] - s["ci_low"]], [s["ci_high"] - s["rate"]]],
                     color="0.2", capsize=3, lw=1)  # fmt: skip
         ax.text(min(s["ci_high"] + 0.02, 0.9), y, f"{s['k']}/{s['n']}", va="center", fontsize=8)
-    ax.set_yticks(range(len(rows)), [_label(r, c) for r, c in reversed(rows)], fontsize=8)
+    ax.set_yticks(range(len(bars)), [label for label, _, _ in reversed(bars)], fontsize=8)
     ax.set_xlim(0, 1.08)
     ax.set_xlabel("success (Wilson 95 % interval)")
     ax.grid(axis="x", alpha=0.3)

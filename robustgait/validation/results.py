@@ -392,8 +392,13 @@ def render_figures(page: Path) -> list[Path]:
     """Draw the page's stale figures from their records; the PNGs written."""
     from robustgait.plots.results import records_figure
 
-    return [records_figure(recs, png, d) for png, recs, d in _figures(page)
-            if _png_digest(png) != d]  # fmt: skip
+    out = []
+    for png, recs, d in _figures(page):
+        if _png_digest(png) != d:
+            bars = [(f"{r['title']}, {magnitude_text(r)}: {c}", c, r["summary"][c])
+                    for r in recs for c in r.get("controllers", r["summary"])]  # fmt: skip
+            out.append(records_figure(bars, png, d))
+    return out
 
 
 def stale_pages(pages: list[Path]) -> list[Path]:
