@@ -19,11 +19,12 @@ def records_figure(bars: list[tuple[str, str, dict[str, Any]]], path: Path, dige
     for i, (_, c, s) in enumerate(bars):
         y = len(bars) - 1 - i
         ax.barh(y, s["rate"], color=controller_color(c), alpha=0.75)
-        ax.errorbar(s["rate"], y, xerr=[[s["rate"] - s["ci_low"]], [s["ci_high"] - s["rate"]]],
-                    color="0.2", capsize=3, lw=1)  # fmt: skip
-        ax.text(min(s["ci_high"] + 0.02, 0.9), y, f"{s['k']}/{s['n']}", va="center", fontsize=8)
+        err = [[max(s["rate"] - s["ci_low"], 0.0)], [max(s["ci_high"] - s["rate"], 0.0)]]
+        ax.errorbar(s["rate"], y, xerr=err, color="0.2", capsize=3, lw=1)  # rounding at 0 or 1
+        ax.text(s["ci_high"] + 0.015, y, f"{s['k']}/{s['n']}", va="center", fontsize=8)
     ax.set_yticks(range(len(bars)), [label for label, _, _ in reversed(bars)], fontsize=8)
-    ax.set_xlim(0, 1.08)
+    ax.set_xlim(0, 1.16)
+    ax.set_xticks([0, 0.2, 0.4, 0.6, 0.8, 1.0])
     ax.set_xlabel("success (Wilson 95 % interval)")
     ax.grid(axis="x", alpha=0.3)
     return save(fig, path, metadata={"Description": f"robustgait records {digest}"})

@@ -32,6 +32,7 @@ summaries that the PNG carries.
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -369,7 +370,8 @@ def _figures(page: Path) -> list[tuple[Path, list[dict[str, Any]], str]]:
         recs = [read_record(page.parent / f) for f in m.group("files").split()]
         body = json.dumps([[r["title"], r["magnitude"], r["summary"]] for r in recs],
                           sort_keys=True)  # fmt: skip
-        out.append((page.parent / m.group("png"), recs, hashlib.sha256(body.encode()).hexdigest()))
+        png = Path(os.path.normpath(page.parent / m.group("png")))
+        out.append((png, recs, hashlib.sha256(body.encode()).hexdigest()))
     return out
 
 
