@@ -17,7 +17,8 @@ __all__ = ["COLORS", "controller_color", "plt", "save"]
 COLORS = {
     "normal": "k", "h2": "tab:blue", "hinf": "tab:red", "damper": "tab:green",
     "h2_periodic": "tab:cyan", "h2_foothold": "tab:olive", "h2_velocity": "tab:brown",
-    "observer": "tab:purple",
+    "observer": "tab:purple", "h2_observer": "tab:pink", "lean": "tab:gray",
+    "rmpc2": "tab:orange", "rmpc3": "gold",
 }  # fmt: skip
 
 
