@@ -132,3 +132,16 @@ def test_a_figure_is_drawn_from_its_records_and_found_stale(campaign, tmp_path) 
 def test_every_committed_figure_is_drawn_from_its_records() -> None:
     pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "results").glob("*.md"))]
     assert stale_figures(pages) == []
+
+
+def test_a_result_that_cannot_be_replayed_is_marked(campaign, tmp_path) -> None:
+    (tmp_path / "records").mkdir()
+    dest = tmp_path / "records" / "old.json"
+    assert _run("record", str(campaign), str(dest), "--title", "old").exit_code == 0
+    rec = json.loads(dest.read_text())
+    rec["provenance"]["replayable"] = False  # as written from an artifact without inputs
+    dest.write_text(json.dumps(rec))
+    text = render_page("<!-- results: records/old.json -->\n<!-- /results -->\n"
+                       "<!-- cell: records/old.json h2 -->?<!-- /cell -->\n", tmp_path)  # fmt: skip
+    assert "| old † | " in text and "† from an artifact older than" in text
+    assert " †<!-- /cell -->" in text

@@ -287,7 +287,18 @@ def _row(rec: dict[str, Any], c: str) -> str:
         on = f", {vs['pairs']} paired" if vs["pairs"] != s["n"] else ""
         paired = (f"{vs['only_this']} / {vs['only_baseline']}, p = {_p(vs['mcnemar_p'])} "
                   f"(vs {vs['baseline']}{on})")  # fmt: skip
-    return f"| {rec['title']} | {magnitude_text(rec)} | {c} | {cell} | {paired} |"
+    return f"| {rec['title']}{_mark(rec)} | {magnitude_text(rec)} | {c} | {cell} | {paired} |"
+
+
+#: marks a result whose artifact predates the inputs it keeps (``provenance.replayable``)
+NOT_REPLAYABLE = " †"
+FOOTNOTE = ("\n† from an artifact older than the inputs it now keeps: the record holds every "
+            "seed's outcome and the hashes of the spec, model and code, but `robustgait replay` "
+            "cannot re-run it.\n")
+
+
+def _mark(rec: dict[str, Any]) -> str:
+    return "" if rec["provenance"].get("replayable") else NOT_REPLAYABLE
 
 
 def magnitude_text(rec: dict[str, Any]) -> str:
@@ -306,7 +317,8 @@ HEADER = (
 def render_table(records: list[dict[str, Any]]) -> str:
     """The markdown table of ``records``: one row per (record, controller)."""
     rows = [_row(r, c) for r in records for c in r.get("controllers", r["summary"])]
-    return HEADER + "\n".join(rows) + "\n"
+    note = FOOTNOTE if any(_mark(r) for r in records) else ""
+    return HEADER + "\n".join(rows) + "\n" + note
 
 
 def render_page(text: str, folder: Path) -> str:
@@ -329,7 +341,7 @@ def render_page(text: str, folder: Path) -> str:
             return m.group(1) + magnitude_text(rec) + m.group(5)
         if c not in rec["summary"]:
             raise RecordError(f"{m.group('file')} has no controller '{c}'")
-        return m.group(1) + cell_text(rec["summary"][c]) + m.group(5)
+        return m.group(1) + cell_text(rec["summary"][c]) + _mark(rec) + m.group(5)
 
     return render_facts(CELL.sub(cell, BLOCK.sub(one, text)), folder)
 
