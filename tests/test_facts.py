@@ -55,7 +55,8 @@ def test_a_page_renders_facts_and_catches_a_changed_one(pipeline, tmp_path) -> N
     page = tmp_path / "page.md"
     page.write_text(
         "<!-- facts: records/f.json | design={title} | H2 μ={synth.h2.mu:.4g} | "
-        "margin={gait.constraint_margin:.1f} N | Q_v={spec.mpc.Q_diag[3]:.0f} -->\n| old |\n<!-- /facts -->\n"
+        "margin={gait.constraint_margin:.1f} N | Q_v={spec.mpc.Q_diag[3]:.0f} -->\n| old |\n"
+        "<!-- /facts -->\n"
         "ρ is <!-- fact: records/f.json {synth.h2.periodic_spectral_radius:.3f} -->?"
         "<!-- /fact -->.\n"
     )
