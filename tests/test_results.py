@@ -105,9 +105,10 @@ def test_bad_record_input_is_one_line(campaign, tmp_path, args, needle) -> None:
     assert not (tmp_path / "r.json").exists()
 
 
-def test_every_committed_page_is_what_its_records_give() -> None:
+def test_every_committed_page_and_figure_is_what_its_records_give() -> None:
     pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "results").glob("*.md"))]
     assert stale_pages(pages) == []
+    assert stale_figures(pages) == []
 
 
 def test_a_figure_is_drawn_from_its_records_and_found_stale(campaign, tmp_path) -> None:
@@ -127,11 +128,6 @@ def test_a_figure_is_drawn_from_its_records_and_found_stale(campaign, tmp_path) 
                 "normal").exit_code == 0  # fmt: skip
     r = _run("render", str(page), "--check")
     assert r.exit_code == 1 and "not drawn from its records" in r.output
-
-
-def test_every_committed_figure_is_drawn_from_its_records() -> None:
-    pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "results").glob("*.md"))]
-    assert stale_figures(pages) == []
 
 
 def test_a_result_that_cannot_be_replayed_is_marked(campaign, tmp_path) -> None:

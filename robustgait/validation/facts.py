@@ -44,7 +44,14 @@ from robustgait.artifacts import Group, file_sha256, load
 from robustgait.errors import UserError
 from robustgait.validation.snapshot import text_of
 
-__all__ = ["SCHEMA", "artifact_facts", "facts_record", "render_facts", "write_measured"]
+__all__ = [
+    "SCHEMA",
+    "artifact_facts",
+    "facts_record",
+    "render_facts",
+    "write_measured",
+    "write_record",
+]
 
 SCHEMA = "robustgait/facts"
 VERSION = 1
@@ -169,14 +176,20 @@ def write_measured(dest: Path, title: str, facts: dict[str, Any]) -> Path:
     import shlex
     import sys
 
-    from robustgait.files import write_text_atomic
     from robustgait.validation.snapshot import environment
 
     argv = [Path(sys.argv[0]).as_posix(), *sys.argv[1:]]
     rec = {"schema": SCHEMA, "version": VERSION, "title": title,
            "command": "python " + shlex.join(argv), "provenance": {"environment": environment()},
            "facts": {k: _number(v) for k, v in sorted(facts.items())}}  # fmt: skip
-    return write_text_atomic(Path(dest), json.dumps(rec, indent=1, sort_keys=True) + "\n")
+    return write_record(rec, dest)
+
+
+def write_record(record: dict[str, Any], path: Path) -> Path:
+    """Write a record (a fact or a result record) atomically as sorted, indented JSON."""
+    from robustgait.files import write_text_atomic
+
+    return write_text_atomic(Path(path), json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 def read_facts(path: Path) -> dict[str, Any]:

@@ -39,8 +39,7 @@ from typing import Any
 
 from robustgait.artifacts import Group, load
 from robustgait.errors import UserError
-from robustgait.files import write_text_atomic
-from robustgait.validation.facts import render_facts
+from robustgait.validation.facts import render_facts, write_record
 from robustgait.validation.snapshot import read_inputs, read_records, text_of
 from robustgait.validation.stats import paired_counts, success
 
@@ -239,11 +238,6 @@ def result_record(
         "summary": _summary(outcomes, base),
         "wall": _wall(root, names),
     }
-
-
-def write_record(record: dict[str, Any], path: Path) -> Path:
-    """Write ``record`` atomically as sorted, indented JSON."""
-    return write_text_atomic(Path(path), json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 def _record_baseline(rec: dict[str, Any], outcomes: dict[str, dict[int, bool]]):
